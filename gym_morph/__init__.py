@@ -1,0 +1,49 @@
+"""gym-morph: MuJoCo locomotion envs whose robot bodies are design parameters.
+
+``import gym_morph`` registers ``MorphHopper-v0``, ``MorphWalker-v0``, ``MorphAnt-v0`` and their
+``-Incline-v0`` variants (a 5 degree slope rising along +x)::
+
+    import gymnasium as gym
+    import gym_morph
+
+    env = gym.make("MorphHopper-v0", design={"leg_length": 0.6})
+    env.unwrapped.design_space   # names, default, bounds
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# Offscreen rendering needs an OpenGL backend; on a machine without a display, Gymnasium's first
+# choice (GLFW) aborts the process, so default to EGL there unless the user chose one.
+if sys.platform.startswith("linux") and not (
+    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+from gym_morph.design import DesignLike, DesignSpace  # noqa: E402
+from gym_morph.envs import (  # noqa: E402
+    DesignSampler,
+    MorphAntEnv,
+    MorphHopperEnv,
+    MorphMujocoEnv,
+    MorphWalkerEnv,
+)
+from gym_morph.registration import ENV_IDS, register_envs  # noqa: E402
+
+register_envs()
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ENV_IDS",
+    "DesignLike",
+    "DesignSampler",
+    "DesignSpace",
+    "MorphAntEnv",
+    "MorphHopperEnv",
+    "MorphMujocoEnv",
+    "MorphWalkerEnv",
+    "__version__",
+]

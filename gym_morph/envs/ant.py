@@ -1,0 +1,246 @@
+"""MorphAnt: Ant-v5 with a body that is a design parameter."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import utils
+from gymnasium.envs.mujoco.ant_v5 import DEFAULT_CAMERA_CONFIG
+from numpy.typing import NDArray
+
+from gym_morph.design import DesignLike
+from gym_morph.envs.base import MorphMujocoEnv
+
+
+class MorphAntEnv(MorphMujocoEnv):
+    r"""
+    ## Description
+    Gymnasium's ``Ant-v5`` (a torso sphere on four legs of three capsules each) whose link
+    lengths and radii are design parameters, after Schaff et al., *Jointly Learning to Construct
+    and Control Agents using Deep Reinforcement Learning* (ICRA 2019). At the default design and
+    default arguments it reproduces ``Ant-v5`` exactly. The design can change at every reset at
+    almost no cost, and is appended to the observation.
+
+    ## Design Space
+    25 parameters: the torso sphere's radius, then for each leg its ``hip`` segment, ``upper``
+    leg and ``ankle`` capsules x (length, radius); the legs are independent. ``leg1`` .. ``leg4``
+    are the XML's ``front_left_leg`` (+x +y), ``front_right_leg`` (-x +y), ``back_leg`` (-x -y)
+    and ``right_back_leg`` (+x -y), with joints ``hip_k`` and ``ankle_k``. Bounds are 0.5x to
+    1.5x of the v5 geometry.
+
+    | name | unit | default | low | high |
+    |---|---|---|---|---|
+    | `torso_radius` | m | 0.25 | 0.125 | 0.375 |
+    | `leg1_hip_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg1_hip_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg1_upper_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg1_upper_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg1_ankle_length` | m | 0.5657 | 0.2828 | 0.8485 |
+    | `leg1_ankle_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg2_hip_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg2_hip_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg2_upper_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg2_upper_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg2_ankle_length` | m | 0.5657 | 0.2828 | 0.8485 |
+    | `leg2_ankle_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg3_hip_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg3_hip_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg3_upper_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg3_upper_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg3_ankle_length` | m | 0.5657 | 0.2828 | 0.8485 |
+    | `leg3_ankle_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg4_hip_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg4_hip_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg4_upper_length` | m | 0.2828 | 0.1414 | 0.4243 |
+    | `leg4_upper_radius` | m | 0.08 | 0.04 | 0.12 |
+    | `leg4_ankle_length` | m | 0.5657 | 0.2828 | 0.8485 |
+    | `leg4_ankle_radius` | m | 0.08 | 0.04 | 0.12 |
+
+    Each capsule grows along its axis from its start; the next segment and its joint move with
+    its end. Masses and inertias follow the geometry (density 5). The torso starts as high above
+    the floor as the widest of its sphere and capsules requires to keep v5's clearance.
+
+    ## Action Space
+    ``Box(-1, 1, (8,), float32)``: hip and ankle torques (gear 150), in v5's actuator order.
+
+    ## Observation Space
+    ``Box(-inf, inf, (105 + 25,), float64)``: the v5 observation (qpos[2:], qvel, and the
+    clipped external contact forces of the bodies, unless
+    ``include_cfrc_ext_in_observation=False`` leaves those out: 27 + 25), followed by the
+    normalized design in [-1, 1] (left out with ``design_in_obs=False``).
+
+    ## Rewards
+    ``reward = reward_forward + reward_ctrl + reward_contact + reward_survive +
+    reward_joint_limit``, each term in ``info`` under that name (the sum is exact):
+    ``reward_forward`` is ``forward_reward_weight`` times the x velocity of ``main_body``,
+    ``reward_ctrl`` is ``-ctrl_cost_weight * sum(action**2)``, ``reward_contact`` is
+    ``-contact_cost_weight * sum(clip(cfrc_ext)**2)``, ``reward_survive`` is ``healthy_reward``
+    while healthy, and ``reward_joint_limit`` is ``-joint_limit_cost_weight`` per hinge within 1%
+    of a range end (Roboschool's cost; off by default).
+
+    ## Starting State
+    The design's initial pose with uniform qpos noise and normal qvel noise of scale
+    ``reset_noise_scale`` from ``np_random``, as v5.
+
+    ## Episode End
+    Terminated when unhealthy (if ``terminate_when_unhealthy``): a non-finite state, or the torso
+    height above the local ground outside ``healthy_z_range`` scaled by the design's starting
+    height over the default's (0.75 m); or when the simulation goes unstable
+    (``info["sim_unstable"]``). Truncated at 1000 steps by the registration.
+
+    ## Arguments
+    ``design``, ``incline_deg``, ``design_in_obs``, ``joint_limit_cost_weight`` as MorphHopper,
+    and every ``Ant-v5`` argument with its v5 default: ``frame_skip``,
+    ``default_camera_config``, ``forward_reward_weight``, ``ctrl_cost_weight``,
+    ``contact_cost_weight``, ``healthy_reward``, ``main_body``, ``terminate_when_unhealthy``,
+    ``healthy_z_range`` (for the default design), ``contact_force_range``,
+    ``reset_noise_scale``, ``exclude_current_positions_from_observation``,
+    ``include_cfrc_ext_in_observation``, plus ``MujocoEnv``'s rendering arguments.
+
+    ## Version History
+    - v0: initial version, on the physics and reward of Ant-v5.
+    """
+
+    robot_name = "Ant"
+
+    def __init__(
+        self,
+        design: DesignLike | None = None,
+        incline_deg: float = 0.0,
+        design_in_obs: bool = True,
+        joint_limit_cost_weight: float = 0.0,
+        frame_skip: int = 5,
+        default_camera_config: dict[str, float | int] = DEFAULT_CAMERA_CONFIG,
+        forward_reward_weight: float = 1,
+        ctrl_cost_weight: float = 0.5,
+        contact_cost_weight: float = 5e-4,
+        healthy_reward: float = 1.0,
+        main_body: int | str = 1,
+        terminate_when_unhealthy: bool = True,
+        healthy_z_range: tuple[float, float] = (0.2, 1.0),
+        contact_force_range: tuple[float, float] = (-1.0, 1.0),
+        reset_noise_scale: float = 0.1,
+        exclude_current_positions_from_observation: bool = True,
+        include_cfrc_ext_in_observation: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        utils.EzPickle.__init__(
+            self,
+            design,
+            incline_deg,
+            design_in_obs,
+            joint_limit_cost_weight,
+            frame_skip,
+            default_camera_config,
+            forward_reward_weight,
+            ctrl_cost_weight,
+            contact_cost_weight,
+            healthy_reward,
+            main_body,
+            terminate_when_unhealthy,
+            healthy_z_range,
+            contact_force_range,
+            reset_noise_scale,
+            exclude_current_positions_from_observation,
+            include_cfrc_ext_in_observation,
+            **kwargs,
+        )
+        self._forward_reward_weight = forward_reward_weight
+        self._ctrl_cost_weight = ctrl_cost_weight
+        self._contact_cost_weight = contact_cost_weight
+        self._healthy_reward = healthy_reward
+        self._terminate_when_unhealthy = terminate_when_unhealthy
+        self._healthy_z_range = healthy_z_range
+        self._contact_force_range = contact_force_range
+        self._main_body = main_body
+        self._reset_noise_scale = reset_noise_scale
+        self._exclude_current_positions_from_observation = (
+            exclude_current_positions_from_observation
+        )
+        self._include_cfrc_ext_in_observation = include_cfrc_ext_in_observation
+        super().__init__(
+            design,
+            incline_deg,
+            design_in_obs,
+            joint_limit_cost_weight,
+            frame_skip,
+            default_camera_config,
+            **kwargs,
+        )
+
+    @property
+    def contact_forces(self) -> NDArray[np.float64]:
+        """External contact forces of every body, clipped to ``contact_force_range``."""
+        min_value, max_value = self._contact_force_range
+        return np.clip(self.data.cfrc_ext, min_value, max_value)
+
+    @property
+    def is_healthy(self) -> bool:
+        """Whether the state is finite and the torso within its (scaled) height range."""
+        state = self.state_vector()
+        if not np.isfinite(state).all():
+            return False
+        min_z, max_z = self._healthy_z_range
+        # v5 admits the range's ends ([min, max]); so does this, above the local ground.
+        height = state[2] - state[0] * self._slope
+        return bool(min_z * self._height_scale <= height <= max_z * self._height_scale)
+
+    def _v5_obs(self) -> NDArray[np.float64]:
+        position = self.data.qpos.flatten()
+        velocity = self.data.qvel.flatten()
+        if self._exclude_current_positions_from_observation:
+            position = position[2:]
+        if self._include_cfrc_ext_in_observation:
+            contact_force = self.contact_forces[1:].flatten()
+            return np.concatenate((position, velocity, contact_force))
+        return np.concatenate((position, velocity))
+
+    def step(self, action: NDArray[np.float32]) -> tuple:
+        xy_position_before = self.data.body(self._main_body).xpos[:2].copy()
+        unstable = self._simulate(action)
+        xy_position_after = self.data.body(self._main_body).xpos[:2].copy()
+        xy_velocity = (xy_position_after - xy_position_before) / self.dt
+        x_velocity, y_velocity = xy_velocity
+        info = {
+            "x_position": self.data.qpos[0],
+            "y_position": self.data.qpos[1],
+            "distance_from_origin": np.linalg.norm(self.data.qpos[0:2], ord=2),
+            "x_velocity": x_velocity,
+            "y_velocity": y_velocity,
+        }
+        healthy = self.is_healthy
+        terms = {
+            "reward_forward": x_velocity * self._forward_reward_weight,
+            "reward_ctrl": -self._ctrl_cost_weight * np.sum(np.square(action)),
+            "reward_contact": -self._contact_cost_weight * np.sum(np.square(self.contact_forces)),
+            "reward_survive": healthy * self._healthy_reward,
+        }
+        reward = self._finish_reward(terms)
+        info.update(terms)
+        if unstable:
+            return self._unstable_step(info)
+        info["sim_unstable"] = False
+        terminated = (not healthy) and self._terminate_when_unhealthy
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), reward, terminated, False, self._info(info)
+
+    def reset_model(self) -> NDArray[np.float64]:
+        noise_low = -self._reset_noise_scale
+        noise_high = self._reset_noise_scale
+        qpos = self.init_qpos + self.np_random.uniform(
+            low=noise_low, high=noise_high, size=self.model.nq
+        )
+        qvel = self.init_qvel + self._reset_noise_scale * self.np_random.standard_normal(
+            self.model.nv
+        )
+        self.set_state(qpos, qvel)
+        return self._get_obs()
+
+    def _v5_reset_info(self) -> dict[str, Any]:
+        return {
+            "x_position": self.data.qpos[0],
+            "y_position": self.data.qpos[1],
+            "distance_from_origin": np.linalg.norm(self.data.qpos[0:2], ord=2),
+        }

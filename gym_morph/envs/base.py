@@ -1,0 +1,266 @@
+"""The shared machinery of the design-parameterized MuJoCo envs.
+
+:class:`MorphMujocoEnv` is Gymnasium's ``MujocoEnv`` with three additions: the model is built from
+a design (and an inclined floor), the design can change between episodes at almost no cost
+(:class:`gym_morph.model.DesignWriter`), and the normalized design is appended to the observation.
+The physics, reward, termination and reset noise of each robot follow its Gymnasium v5 twin; the
+subclasses hold those, line for line.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Union
+
+import mujoco
+import numpy as np
+from gymnasium import utils
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+from gymnasium.spaces import Box
+from numpy.typing import NDArray
+
+from gym_morph.design import DesignLike, DesignSpace
+from gym_morph.model import DesignWriter, apply_to_spec, make_spec
+from gym_morph.robots import Robot, get_robot
+
+#: What a design sampler returns: a design, or a design and a dict of facts about how it was
+#: drawn (a mixture component, an unclipped sample, ...) that the env reports in
+#: ``info["design_info"]``.
+SamplerResult = Union[DesignLike, tuple[DesignLike, dict[str, Any]]]
+#: A design sampler: called with the env's design generator at every reset.
+DesignSampler = Callable[[np.random.Generator], SamplerResult]
+
+# Seeds the env's design generator apart from ``np_random``, so that drawing designs never
+# changes the reset noise.
+_DESIGN_STREAM = 0x6D6F7270
+
+
+class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
+    """Base class of the Morph envs; see the robot envs for the documentation of each.
+
+    Subclasses set ``robot_name`` and implement ``_v5_obs``, ``_healthy`` and ``_step_physics``.
+    """
+
+    robot_name: str = ""
+
+    def __init__(
+        self,
+        design: DesignLike | None = None,
+        incline_deg: float = 0.0,
+        design_in_obs: bool = True,
+        joint_limit_cost_weight: float = 0.0,
+        frame_skip: int = 4,
+        default_camera_config: dict[str, float | np.ndarray] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.robot: Robot = get_robot(self.robot_name)
+        space = self.robot.design_space
+        self._design = space.default.copy() if design is None else space.validate(design)
+        if not math.isfinite(incline_deg) or abs(incline_deg) >= 45:
+            raise ValueError(f"incline_deg={incline_deg} must be a finite angle in (-45, 45)")
+        if joint_limit_cost_weight < 0:
+            raise ValueError(f"joint_limit_cost_weight={joint_limit_cost_weight} must be >= 0")
+        self._incline_deg = float(incline_deg)
+        self._slope = math.tan(math.radians(incline_deg))
+        self._design_in_obs = design_in_obs
+        self._joint_limit_cost_weight = float(joint_limit_cost_weight)
+        self._pending: NDArray[np.float64] | None = None
+        self._sampler: DesignSampler | None = None
+        self._design_info: dict[str, Any] = {}
+        self._design_rng = np.random.default_rng()
+        self._geometry = self.robot.geometry(self._design)
+        MujocoEnv.__init__(
+            self,
+            self.robot.xml_path,
+            frame_skip,
+            observation_space=None,
+            default_camera_config=default_camera_config,
+            **kwargs,
+        )
+        self.metadata = {
+            "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"],
+            "render_fps": int(np.round(1.0 / self.dt)),
+        }
+        self._writer = DesignWriter(self.model, self.robot)
+        self._set_design_constants()
+        limited = [
+            j
+            for j in range(self.model.njnt)
+            if self.model.jnt_limited[j] and self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+        ]
+        self._limit_qposadr = self.model.jnt_qposadr[limited]
+        self._limit_low = self.model.jnt_range[limited, 0].copy()
+        self._limit_span = self.model.jnt_range[limited, 1] - self._limit_low
+        v5_size = self._v5_obs().size
+        high = np.full(v5_size + (space.dim if design_in_obs else 0), np.inf)
+        if design_in_obs:
+            high[v5_size:] = 1.0
+        self.observation_space = Box(low=-high, high=high, dtype=np.float64)
+
+    # ----------------------------------------------------------------------- the design API
+    @property
+    def design_space(self) -> DesignSpace:
+        """The robot's design space (names, units, default, bounds)."""
+        return self.robot.design_space
+
+    @property
+    def design(self) -> NDArray[np.float64]:
+        """A copy of the design of the current episode, in physical units."""
+        return self._design.copy()
+
+    @property
+    def incline_deg(self) -> float:
+        """Slope of the ground along +x, in degrees."""
+        return self._incline_deg
+
+    def set_design(self, design: DesignLike) -> None:
+        """Use ``design`` from the next ``reset()`` on, and remove any installed sampler.
+
+        Raises:
+            ValueError, KeyError: If ``design`` is invalid; nothing changes then.
+        """
+        self._pending = self.design_space.validate(design)
+        self._sampler = None
+
+    def set_design_sampler(self, sampler: DesignSampler | None) -> None:
+        """Draw a new design from ``sampler`` at every ``reset()``; ``None`` stops it.
+
+        ``sampler(rng)`` gets the env's own design generator (seeded by ``reset(seed=...)``,
+        apart from the reset-noise generator) and returns a design, or ``(design, facts)`` where
+        ``facts`` is a dict reported in ``info["design_info"]``. Install it with
+        ``vec_env.env_method("set_design_sampler", sampler)`` so that it reaches the env through
+        wrappers and subprocesses; it must then be picklable. After ``None``, the design of the
+        last episode stays.
+        """
+        if sampler is not None and not callable(sampler):
+            raise TypeError(f"a design sampler must be callable as sampler(rng), got {sampler!r}")
+        self._sampler = sampler
+        self._pending = None
+
+    @property
+    def standing_height(self) -> float:
+        """Height of the root body at the start of an episode (before reset noise), in metres."""
+        return self._geometry.root_height
+
+    # ---------------------------------------------------------------------------- internals
+    def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        spec = make_spec(self.robot, self._incline_deg)
+        apply_to_spec(spec, self._geometry)
+        model = spec.compile()
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        return model, mujoco.MjData(model)
+
+    def _set_design_constants(self) -> None:
+        self._design_obs = self.design_space.normalize(self._design)
+        self._height_scale = self.robot.height_scale(self._geometry)
+        self.init_qpos = self.model.qpos0.copy()
+
+    def _apply_design(self, design: NDArray[np.float64]) -> None:
+        geometry = self.robot.geometry(design)
+        self._writer.apply(geometry)
+        self._geometry = geometry
+        self._design = design
+        self._set_design_constants()
+
+    def _next_design(self) -> NDArray[np.float64] | None:
+        if self._sampler is not None:
+            result = self._sampler(self._design_rng)
+            facts: dict[str, Any] = {}
+            if isinstance(result, tuple):
+                result, facts = result
+            self._design_info = dict(facts)
+            return self.design_space.validate(result)
+        pending, self._pending = self._pending, None
+        return pending
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        if seed is not None:
+            self._design_rng = np.random.default_rng([seed, _DESIGN_STREAM])
+        design = self._next_design()
+        if design is not None and not np.array_equal(design, self._design):
+            self._apply_design(design)
+        return super().reset(seed=seed, options=options)
+
+    def _get_obs(self) -> NDArray[np.float64]:
+        if self._design_in_obs:
+            return np.concatenate((self._v5_obs(), self._design_obs))
+        return self._v5_obs()
+
+    def _v5_obs(self) -> NDArray[np.float64]:
+        raise NotImplementedError
+
+    def _healthy_z(self, z_range: tuple[float, float], z: float, x: float) -> bool:
+        # Height above the local ground, against the range scaled to this design's height.
+        height = z - x * self._slope
+        return z_range[0] * self._height_scale < height < z_range[1] * self._height_scale
+
+    def _joint_limit_count(self) -> int:
+        # Roboschool's definition: a joint is at its limit when its angle, normalized to
+        # [-1, 1] over its range, is beyond 0.99 in magnitude.
+        q = self.data.qpos[self._limit_qposadr]
+        u = 2.0 * (q - self._limit_low) / self._limit_span - 1.0
+        return int(np.count_nonzero(np.abs(u) > 0.99))
+
+    def _finish_reward(self, terms: dict[str, float]) -> float:
+        terms["reward_joint_limit"] = -self._joint_limit_cost_weight * self._joint_limit_count()
+        reward = 0.0
+        for value in terms.values():
+            reward += value
+        return reward
+
+    def _simulate(self, action: NDArray[np.float32]) -> bool:
+        """Step the physics; return whether the simulation went unstable."""
+        warnings = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        self.do_simulation(action, self.frame_skip)
+        return bool(
+            self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != warnings
+            or not np.isfinite(self.data.qpos).all()
+            or not np.isfinite(self.data.qvel).all()
+        )
+
+    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
+        info["design"] = self._design.copy()
+        if self._design_info:
+            info["design_info"] = dict(self._design_info)
+        return info
+
+    def _get_reset_info(self) -> dict[str, Any]:
+        return self._info(self._v5_reset_info())
+
+    def _v5_reset_info(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _unstable_step(self, info: dict[str, Any]) -> tuple:
+        # Report a blown-up simulation as the end of the episode, never as an exception; the
+        # reward terms are zero so that one bad design cannot poison a batch of returns.
+        for key in list(info):
+            if key.startswith("reward_"):
+                info[key] = 0.0
+        info["sim_unstable"] = True
+        obs = np.nan_to_num(self._get_obs(), nan=0.0, posinf=0.0, neginf=0.0)
+        return obs, 0.0, True, False, self._info(info)
+
+    # --------------------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict[str, Any]:
+        state = utils.EzPickle.__getstate__(self)
+        state["morph"] = {
+            "design": self._design,
+            "pending": self._pending,
+            "sampler": self._sampler,
+            "design_rng": self._design_rng.bit_generator.state,
+        }
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        morph = state.pop("morph", None)
+        utils.EzPickle.__setstate__(self, state)
+        if morph is not None:
+            if not np.array_equal(morph["design"], self._design):
+                self._apply_design(np.array(morph["design"]))
+            self._pending = morph["pending"]
+            self._sampler = morph["sampler"]
+            self._design_rng.bit_generator.state = morph["design_rng"]

@@ -1,0 +1,289 @@
+"""The three robots: their design parameters and how a design becomes geometry.
+
+Each robot reads its reference geometry from the shipped Gymnasium v5 XML (``assets/``), so the
+default design *is* the v5 model, bit for bit. A design is turned into a :class:`Geometry`: the
+positions and sizes of every element that a design moves, written as ``reference + change``
+so that the default design reproduces the XML values exactly. The same :class:`Geometry` is
+written into an ``MjSpec`` for a full compile (:func:`gym_morph.model.compile_design`) or into a
+live ``MjModel`` by the fast path (:class:`gym_morph.model.DesignWriter`); tests prove the two
+agree.
+
+The rules (as in the paper's reference code, see ``shared/reference/nlimb.md``):
+
+- a capsule's length changes along its axis; child bodies and the joints on a link move with
+  the end of the link they hang from;
+- the foot scales about the ankle and keeps its back/front split;
+- radii are set directly; masses and inertias follow from the geometry and the density;
+- the root is placed so that the robot keeps the default model's ground clearance.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from gym_morph.design import DesignLike, DesignSpace
+
+ASSET_DIR = os.path.join(os.path.dirname(__file__), "assets")
+
+
+@dataclass
+class Geometry:
+    """Every model value that a design sets, keyed by compiled element id.
+
+    Attributes:
+        body_pos: Body id -> position in the parent frame.
+        geom_size: Geom id -> size (radius, half-length, 0) or (radius, 0, 0) for spheres and
+            ``fromto`` capsules.
+        geom_pos: Geom id -> position in the body frame (geoms given by pos/quat).
+        geom_fromto: Geom id -> end points in the body frame (geoms given by ``fromto``).
+        joint_pos: Joint id -> position in the body frame.
+        joint_ref: Joint id -> reference position (qpos0 of slide/hinge joints).
+        root_height: Height of the root body above the ground at qpos0, in metres.
+    """
+
+    body_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    geom_size: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    geom_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    geom_fromto: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    joint_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    joint_ref: dict[int, float] = field(default_factory=dict)
+    root_height: float = 0.0
+
+
+class Robot:
+    """A robot whose link lengths and radii are design parameters.
+
+    Subclasses read their reference geometry from ``self.spec`` (the parsed v5 XML) in
+    ``_setup`` and turn a design into a :class:`Geometry` in ``_geometry``.
+    """
+
+    #: Robot name, used in error messages and docs.
+    name: str = ""
+    #: XML file in ``assets/``.
+    xml_file: str = ""
+    #: Id of the root body (the torso).
+    root_body: str = "torso"
+
+    def __init__(self) -> None:
+        self.xml_path = os.path.join(ASSET_DIR, self.xml_file)
+        self.spec = mujoco.MjSpec.from_file(self.xml_path)
+        self.model = self.spec.compile()
+        self.root_id = self.spec.body(self.root_body).id
+        self.design_space = self._setup()
+        self.default_height = self.geometry(self.design_space.default).root_height
+
+    def _setup(self) -> DesignSpace:
+        raise NotImplementedError
+
+    def _geometry(self, x: NDArray[np.float64]) -> Geometry:
+        raise NotImplementedError
+
+    def geometry(self, design: DesignLike) -> Geometry:
+        """Validate ``design`` and return the geometry it implies."""
+        return self._geometry(self.design_space.validate(design))
+
+    def height_scale(self, geometry: Geometry) -> float:
+        """Standing height of a design relative to the default design's."""
+        return geometry.root_height / self.default_height
+
+    # Helpers that read reference values from the spec (copies, never views).
+    def _body(self, name: str) -> mujoco.MjsBody:
+        return self.spec.body(name)
+
+    @staticmethod
+    def _vec(values) -> NDArray[np.float64]:
+        return np.array(values, dtype=np.float64)
+
+
+class _PlanarWalker(Robot):
+    """Hopper and Walker: a torso over one (Hopper) or two identical (Walker) legs.
+
+    Parameters, in order: torso, thigh, leg, foot x (length, radius). Lengths are the
+    capsules' cylinder lengths (twice the half-length in the XML).
+    """
+
+    #: Body names of each leg, (thigh, leg, foot); the Walker's legs share the parameters.
+    legs: tuple[tuple[str, str, str], ...] = (("thigh", "leg", "foot"),)
+    root_slide_z: str = "rootz"
+
+    _parts = ("torso", "thigh", "leg", "foot")
+
+    def _setup(self) -> DesignSpace:
+        torso = self._body(self.root_body)
+        self._torso_geom = torso.geoms[0]
+        self._rootz = self.spec.joint(self.root_slide_z)
+        thigh, leg, foot = (self._body(n) for n in self.legs[0])
+        capsules = [self._torso_geom, thigh.geoms[0], leg.geoms[0], foot.geoms[0]]
+        # The foot geom's centre sits this far in front of the ankle (the foot joint) along x.
+        self._foot_centre = foot.geoms[0].pos[0] - foot.joints[0].pos[0]
+        default = []
+        for geom in capsules:
+            default += [2.0 * geom.size[1], geom.size[0]]
+        names = [f"{part}_{q}" for part in self._parts for q in ("length", "radius")]
+        self._ref = {
+            "torso_pos": self._vec(torso.pos),
+            "rootz_ref": float(self._rootz.ref),
+            "torso_size": self._vec(self._torso_geom.size),
+        }
+        self._leg_ref = []
+        for thigh_name, leg_name, foot_name in self.legs:
+            thigh, leg, foot = (self._body(n) for n in (thigh_name, leg_name, foot_name))
+            self._leg_ref.append(
+                {
+                    "thigh": (thigh.id, self._vec(thigh.pos)),
+                    "thigh_geom": (
+                        thigh.geoms[0].id,
+                        self._vec(thigh.geoms[0].pos),
+                        self._vec(thigh.geoms[0].size),
+                    ),
+                    "leg": (leg.id, self._vec(leg.pos)),
+                    "leg_geom": (leg.geoms[0].id, self._vec(leg.geoms[0].size)),
+                    "leg_joint": (leg.joints[0].id, self._vec(leg.joints[0].pos)),
+                    "foot": (foot.id, self._vec(foot.pos)),
+                    "foot_geom": (
+                        foot.geoms[0].id,
+                        self._vec(foot.geoms[0].pos),
+                        self._vec(foot.geoms[0].size),
+                    ),
+                }
+            )
+        return DesignSpace.scaled(names, default)
+
+    def _geometry(self, x: NDArray[np.float64]) -> Geometry:
+        default = self.design_space.default
+        # Changes of length, exactly zero at the default design, so that it reproduces the XML.
+        d_torso, d_thigh, d_leg, d_foot = x[0::2] - default[0::2]
+        r_torso, r_thigh, r_leg, r_foot = x[1::2]
+        foot_scale = x[6] / default[6]
+        g = Geometry()
+        # Lowest point at qpos0: the bottom of the foot or of the leg capsule, whichever is
+        # wider, below the ankle; keep its clearance.
+        d_height = (
+            0.5 * d_torso + d_thigh + d_leg + (max(r_foot, r_leg) - max(default[7], default[5]))
+        )
+        ref = self._ref
+        g.body_pos[self.root_id] = ref["torso_pos"] + (0.0, 0.0, d_height)
+        g.joint_ref[self._rootz.id] = ref["rootz_ref"] + d_height
+        g.root_height = float(ref["torso_pos"][2] + d_height)
+        g.geom_size[self._torso_geom.id] = self._vec(
+            (r_torso, ref["torso_size"][1] + 0.5 * d_torso, 0.0)
+        )
+        for leg_ref in self._leg_ref:
+            body, pos = leg_ref["thigh"]
+            g.body_pos[body] = pos + (0.0, 0.0, -0.5 * d_torso)
+            geom, pos, size = leg_ref["thigh_geom"]
+            g.geom_pos[geom] = pos + (0.0, 0.0, -0.5 * d_thigh)
+            g.geom_size[geom] = self._vec((r_thigh, size[1] + 0.5 * d_thigh, 0.0))
+            body, pos = leg_ref["leg"]
+            g.body_pos[body] = pos + (0.0, 0.0, -(d_thigh + 0.5 * d_leg))
+            geom, size = leg_ref["leg_geom"]
+            g.geom_size[geom] = self._vec((r_leg, size[1] + 0.5 * d_leg, 0.0))
+            joint, pos = leg_ref["leg_joint"]
+            g.joint_pos[joint] = pos + (0.0, 0.0, 0.5 * d_leg)
+            body, pos = leg_ref["foot"]
+            g.body_pos[body] = pos + (0.0, 0.0, -0.5 * d_leg)
+            geom, pos, size = leg_ref["foot_geom"]
+            g.geom_pos[geom] = pos + (self._foot_centre * (foot_scale - 1.0), 0.0, 0.0)
+            g.geom_size[geom] = self._vec((r_foot, size[1] + 0.5 * d_foot, 0.0))
+        return g
+
+
+class Hopper(_PlanarWalker):
+    """The Hopper-v5 body: torso, thigh, leg, foot."""
+
+    name = "Hopper"
+    xml_file = "hopper.xml"
+
+
+class Walker(_PlanarWalker):
+    """The Walker2d-v5 body; both legs share one set of parameters (symmetry, as in the paper)."""
+
+    name = "Walker"
+    xml_file = "walker2d.xml"
+    legs = (("thigh", "leg", "foot"), ("thigh_left", "leg_left", "foot_left"))
+
+
+class Ant(Robot):
+    """The Ant-v5 body: a torso sphere and four legs of three capsules each.
+
+    Parameters, in order: ``torso_radius``, then for ``leg1`` .. ``leg4`` (the XML's
+    ``front_left_leg``, ``front_right_leg``, ``back_leg``, ``right_back_leg``, whose joints are
+    ``hip_1/ankle_1`` .. ``hip_4/ankle_4``) the ``hip`` segment, ``upper`` leg and ``ankle``
+    capsules x (length, radius). Legs are independent.
+    """
+
+    name = "Ant"
+    xml_file = "ant.xml"
+    leg_bodies = ("front_left_leg", "front_right_leg", "back_leg", "right_back_leg")
+    _segments = ("hip", "upper", "ankle")
+
+    def _setup(self) -> DesignSpace:
+        torso = self._body(self.root_body)
+        self._torso_geom = torso.geoms[0]
+        self._torso_pos = self._vec(torso.pos)
+        names = ["torso_radius"]
+        default = [self._torso_geom.size[0]]
+        self._legs = []
+        for k, leg_name in enumerate(self.leg_bodies, start=1):
+            body = self._body(leg_name)
+            segments = []
+            for segment in self._segments:
+                geom = body.geoms[0]
+                fromto = self._vec(geom.fromto)
+                axis = fromto[3:] - fromto[:3]
+                length = math.sqrt(axis @ axis)
+                child = body.bodies[0] if body.bodies else None
+                segments.append(
+                    {
+                        "geom": geom.id,
+                        "fromto": fromto,
+                        "unit": axis / length,
+                        "child": None if child is None else (child.id, self._vec(child.pos)),
+                    }
+                )
+                names += [f"leg{k}_{segment}_length", f"leg{k}_{segment}_radius"]
+                default += [length, geom.size[0]]
+                body = child
+            self._legs.append(segments)
+        return DesignSpace.scaled(names, default)
+
+    def _geometry(self, x: NDArray[np.float64]) -> Geometry:
+        default = self.design_space.default
+        d = x - default
+        g = Geometry()
+        # At qpos0 the legs lie flat through the torso centre: the lowest point is the widest
+        # of the torso sphere and the capsules, below the centre.
+        d_height = float(np.max(x[0::2]) - np.max(default[0::2]))
+        g.body_pos[self.root_id] = self._torso_pos + (0.0, 0.0, d_height)
+        g.root_height = float(self._torso_pos[2] + d_height)
+        g.geom_size[self._torso_geom.id] = self._vec((x[0], 0.0, 0.0))
+        i = 1
+        for segments in self._legs:
+            for seg in segments:
+                d_length, radius = d[i], x[i + 1]
+                shift = seg["unit"] * d_length
+                fromto = seg["fromto"].copy()
+                fromto[3:] += shift
+                g.geom_fromto[seg["geom"]] = fromto
+                g.geom_size[seg["geom"]] = self._vec((radius, 0.0, 0.0))
+                if seg["child"] is not None:
+                    body, pos = seg["child"]
+                    g.body_pos[body] = pos + shift
+                i += 2
+        return g
+
+
+@functools.cache
+def get_robot(name: str) -> Robot:
+    """The shared, read-only description of robot ``name`` (``Hopper``, ``Walker``, ``Ant``)."""
+    robots = {cls.name: cls for cls in (Hopper, Walker, Ant)}
+    if name not in robots:
+        raise ValueError(f"unknown robot {name!r}; choose one of {sorted(robots)}")
+    return robots[name]()

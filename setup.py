@@ -1,0 +1,31 @@
+"""gym-morph: joint optimization of robot design and control (Schaff et al., ICRA 2019)."""
+
+from setuptools import find_packages, setup
+
+setup(
+    name="gym-morph",
+    version="0.1.0",
+    description=(
+        "Design-parameterized MuJoCo locomotion envs (Hopper, Walker, Ant) and joint "
+        "design-control optimization"
+    ),
+    long_description=open("README.md", encoding="utf-8").read(),
+    long_description_content_type="text/markdown",
+    license="MIT",
+    python_requires=">=3.11",
+    packages=find_packages(include=["gym_morph", "gym_morph.*"]),
+    package_data={"gym_morph": ["assets/*.xml"]},
+    include_package_data=True,
+    install_requires=[
+        "gymnasium[mujoco]>=1.4,<2",
+        "mujoco>=4.0,<5",
+        "numpy>=1.26",
+        "imageio>=2.30",
+    ],
+    extras_require={
+        "dev": [
+            "pytest>=8",
+            "stable-baselines3>=2.9,<3",
+        ],
+    },
+)
