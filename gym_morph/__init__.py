@@ -22,7 +22,7 @@ if sys.platform.startswith("linux") and not (
 ):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from gym_morph.design import DesignLike, DesignSpace  # noqa: E402
+from gym_morph.design import DesignLike, DesignSpace, UniformDesignSampler  # noqa: E402
 from gym_morph.envs import (  # noqa: E402
     DesignSampler,
     MorphAntEnv,
@@ -45,5 +45,6 @@ __all__ = [
     "MorphHopperEnv",
     "MorphMujocoEnv",
     "MorphWalkerEnv",
+    "UniformDesignSampler",
     "__version__",
 ]

@@ -200,3 +200,20 @@ class DesignSpace:
 
     def __reduce__(self):
         return (DesignSpace, (self.names, self.default, self.low, self.high, self.units))
+
+
+class UniformDesignSampler:
+    """A picklable design sampler that draws uniformly within a space's bounds.
+
+    Install it in an env (``env.unwrapped.set_design_sampler(UniformDesignSampler(space))``) to
+    get a new random body at every reset; the random-sampling baseline and tests use it.
+    """
+
+    def __init__(self, space: DesignSpace) -> None:
+        self.space = space
+
+    def __call__(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        return self.space.sample(rng)
+
+    def __repr__(self) -> str:
+        return f"UniformDesignSampler({self.space!r})"

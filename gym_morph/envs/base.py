@@ -35,6 +35,12 @@ DesignSampler = Callable[[np.random.Generator], SamplerResult]
 # changes the reset noise.
 _DESIGN_STREAM = 0x6D6F7270
 
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
 
 class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
@@ -43,6 +49,7 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
     """
 
     robot_name: str = ""
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]}
 
     def __init__(
         self,
@@ -206,7 +213,8 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         return int(np.count_nonzero(np.abs(u) > 0.99))
 
     def _finish_reward(self, terms: dict[str, float]) -> float:
-        terms["reward_joint_limit"] = -self._joint_limit_cost_weight * self._joint_limit_count()
+        weight = self._joint_limit_cost_weight
+        terms["reward_joint_limit"] = -weight * self._joint_limit_count() if weight else 0.0
         reward = 0.0
         for value in terms.values():
             reward += value
@@ -214,10 +222,13 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
 
     def _simulate(self, action: NDArray[np.float32]) -> bool:
         """Step the physics; return whether the simulation went unstable."""
-        warnings = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        # MuJoCo resets the state itself when it detects a blow-up and counts a warning; a
+        # change of those counters (or a non-finite state) is the sign.
+        before = [self.data.warning[w].number for w in _INSTABILITY_WARNINGS]
         self.do_simulation(action, self.frame_skip)
+        after = [self.data.warning[w].number for w in _INSTABILITY_WARNINGS]
         return bool(
-            self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != warnings
+            after != before
             or not np.isfinite(self.data.qpos).all()
             or not np.isfinite(self.data.qvel).all()
         )
