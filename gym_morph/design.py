@@ -67,6 +67,10 @@ class DesignSpace:
         if not np.all((self.low <= self.default) & (self.default <= self.high)):
             raise ValueError("DesignSpace default must lie within [low, high]")
         object.__setattr__(self, "_index", {n: i for i, n in enumerate(names)})
+        slack = _BOUND_RTOL * (self.high - self.low)
+        object.__setattr__(self, "_lo_ok", self.low - slack)
+        object.__setattr__(self, "_hi_ok", self.high + slack)
+        object.__setattr__(self, "_span", self.high - self.low)
 
     @classmethod
     def scaled(
@@ -104,7 +108,7 @@ class DesignSpace:
 
     def sample(self, rng: np.random.Generator) -> NDArray[np.float64]:
         """A design drawn uniformly within the bounds."""
-        return rng.uniform(self.low, self.high)
+        return self.low + self._span * rng.random(self.dim)  # type: ignore[attr-defined]
 
     def contains(self, x: ArrayLike) -> bool:
         """Whether ``x`` is a finite design of the right length within the bounds."""
@@ -126,6 +130,11 @@ class DesignSpace:
                 outside its bounds (the message names the parameter, its value and bounds).
             KeyError: If a mapping holds names that are not parameters of this space.
         """
+        if type(x) is np.ndarray and x.shape == (self.dim,) and x.dtype == np.float64:
+            # The hot path (a sampler's output at every reset): one comparison finds NaN and
+            # out-of-bounds values alike; the slow path below then explains.
+            if np.all((x >= self._lo_ok) & (x <= self._hi_ok)):  # type: ignore[attr-defined]
+                return np.minimum(np.maximum(x, self.low), self.high)
         if isinstance(x, Mapping):
             unknown = [k for k in x if k not in self._index]  # type: ignore[attr-defined]
             if unknown:
@@ -152,8 +161,7 @@ class DesignSpace:
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise ValueError(f"{self.names[i]}={array[i]} is not a finite number")
-        slack = _BOUND_RTOL * (self.high - self.low)
-        outside = (array < self.low - slack) | (array > self.high + slack)
+        outside = (array < self._lo_ok) | (array > self._hi_ok)  # type: ignore[attr-defined]
         if outside.any():
             msgs = [
                 f"{self.names[i]}={array[i]:.6g} is outside "

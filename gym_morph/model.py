@@ -11,6 +11,7 @@ array equals a fresh compile of the same design and that trajectories are identi
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -24,10 +25,15 @@ FLOOR_GEOM = "floor"
 _CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
-_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
-_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 _FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 _MJEPS = 1e-14  # mjEPS of MuJoCo's compiler (user_util.h)
+
+_MODEL_ARRAYS = (
+    "body_pos", "qpos0", "qpos_spring", "jnt_pos", "geom_pos", "geom_quat", "geom_size",
+    "geom_rbound", "geom_aabb", "body_mass", "body_inertia", "body_ipos", "body_iquat",
+    "bvh_aabb", "geom_bodyid",
+)  # fmt: skip
+_DATA_ARRAYS = ("qpos", "xpos", "xipos", "xanchor", "site_xpos", "geom_xpos", "M")
 
 
 def floor_quat(incline_deg: float) -> NDArray[np.float64]:
@@ -72,44 +78,35 @@ def compile_design(robot: Robot, design, incline_deg: float = 0.0) -> mujoco.MjM
     return spec.compile()
 
 
-def _capsule_mass_inertia(
-    density: NDArray[np.float64], radius: NDArray[np.float64], half: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _capsule_mass_inertia(density: float, radius: float, half: float) -> tuple[float, list]:
     # The order of operations is MuJoCo's (user_objects.cc, mjCGeom::GetVolume/SetInertia), so
-    # the results are bit-identical to the compiler's (numpy's elementwise float64 arithmetic
-    # rounds exactly as C does).
+    # the results are bit-identical to the compiler's. Plain floats: for a dozen geoms they are
+    # several times faster than numpy's per-call overhead.
     height = 2 * half
-    volume = np.pi * (radius * radius * height + 4 * radius * radius * radius / 3)
+    volume = math.pi * (radius * radius * height + 4 * radius * radius * radius / 3)
     mass = density * volume
     sphere_mass = mass * 4 * radius / (4 * radius + 3 * height)
     cylinder_mass = mass - sphere_mass
     ixx = cylinder_mass * (3 * radius * radius + height * height) / 12
     izz = cylinder_mass * radius * radius / 2
     sphere_inertia = 2 * sphere_mass * radius * radius / 5
-    ixx = ixx + (sphere_inertia + sphere_mass * height * (3 * radius + 2 * height) / 8)
-    izz = izz + sphere_inertia
-    return mass, np.stack([ixx, ixx, izz], axis=-1)
+    ixx += sphere_inertia + sphere_mass * height * (3 * radius + 2 * height) / 8
+    izz += sphere_inertia
+    return mass, [ixx, ixx, izz]
 
 
-def _sphere_mass_inertia(
-    density: NDArray[np.float64], radius: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    mass = density * (4 * np.pi * radius * radius * radius / 3)
+def _sphere_mass_inertia(density: float, radius: float) -> tuple[float, list]:
+    mass = density * (4 * math.pi * radius * radius * radius / 3)
     inertia = 2 * mass * radius * radius / 5
-    return mass, np.stack([inertia, inertia, inertia], axis=-1)
+    return mass, [inertia, inertia, inertia]
 
 
-def _sequential_sum(values: NDArray[np.float64]) -> float:
+def _sequential_sum(values: list[float]) -> float:
     # Left to right, as MuJoCo's C loops add (numpy's pairwise sum rounds differently).
     total = 0.0
-    for v in values.tolist():
+    for v in values:
         total += v
     return total
-
-
-def _dist3(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    dif = a - b  # mju_dist3, row by row
-    return np.sqrt(dif[:, 0] * dif[:, 0] + dif[:, 1] * dif[:, 1] + dif[:, 2] * dif[:, 2])
 
 
 class DesignWriter:
@@ -134,8 +131,17 @@ class DesignWriter:
             )
         self.model = model
         self.robot = robot
-        self._data = mujoco.MjData(model)  # scratch space for mj_setConst and statistics
         m = model
+        self._data = mujoco.MjData(m)  # scratch space for mj_setConst and statistics
+        # Views of the arrays written at every design change: an MjModel attribute access
+        # builds a new numpy view each time, which costs as much as the write.
+        self._m = SimpleNamespace(
+            **{name: getattr(m, name) for name in _MODEL_ARRAYS},
+            stat=m.stat,
+            nbody=m.nbody,
+            nv=m.nv,
+        )
+        self._d = SimpleNamespace(**{name: getattr(self._data, name) for name in _DATA_ARRAYS})
         geometry = robot.geometry(robot.design_space.default)
         geoms = sorted(geometry.geom_size)
         for i in geoms:
@@ -146,11 +152,20 @@ class DesignWriter:
                 raise ValueError(f"{robot.name}: body {body} must hold exactly one geom")
             if int(m.geom_type[i]) not in (_CAPSULE, _SPHERE):
                 raise ValueError(f"{robot.name}: geom {i} is not a capsule or sphere")
-        self._geoms = np.array(geoms, dtype=int)
-        self._is_sphere = np.array([int(m.geom_type[i]) == _SPHERE for i in geoms])
-        self._density = np.array([robot.spec.geoms[i].density for i in geoms], dtype=np.float64)
-        self._bodies = m.geom_bodyid[self._geoms]
-        self._bvh = m.body_bvhadr[self._bodies]
+        # (geom, body, bvh node, density, is sphere) of every geom a design resizes.
+        self._geoms = [
+            (
+                i,
+                int(m.geom_bodyid[i]),
+                int(m.body_bvhadr[m.geom_bodyid[i]]),
+                float(robot.spec.geoms[i].density),
+                int(m.geom_type[i]) == _SPHERE,
+            )
+            for i in geoms
+        ]
+        self._geom_ids = np.array(geoms)
+        self._body_ids = np.array([g[1] for g in self._geoms])
+        self._bvh_ids = np.array([g[2] for g in self._geoms])
         self._qposadr = {j: int(m.jnt_qposadr[j]) for j in geometry.joint_ref}
         # A free joint's qpos0 (and spring reference) is its body's position at compile time.
         self._free_qposadr = {
@@ -158,101 +173,129 @@ class DesignWriter:
             for j in range(m.njnt)
             if int(m.jnt_type[j]) == _FREE and int(m.jnt_bodyid[j]) in geometry.body_pos
         }
-        # Fixed parts of the model statistics.
-        self._plane_rbound = np.zeros(m.ngeom)
-        for i in range(m.ngeom):
-            if int(m.geom_type[i]) == _PLANE:
-                size = m.geom_size[i]
-                self._plane_rbound[i] = max(size[0], size[1]) * 0.1 if (size[0] or size[1]) else 1.0
-        self._geom_in_body = np.flatnonzero(m.geom_bodyid > 0)
-        rotational = []
-        for i in range(m.nv):
-            joint = m.dof_jntid[i]
-            kind = int(m.jnt_type[joint])
-            rotational.append(
-                kind in (_BALL, _HINGE) or (kind == _FREE and i - m.jnt_dofadr[joint] >= 3)
-            )
-        self._rotational = np.array(rotational, dtype=bool)
-        self._diag = m.M_rowadr + m.M_rownnz - 1  # diagonal entries of the CSR mass matrix
+        self._setup_statistics()
 
     def apply(self, geometry: Geometry) -> None:
         """Write ``geometry`` and everything derived from it into the model."""
-        m = self.model
+        m = self._m
         m.body_pos[list(geometry.body_pos)] = list(geometry.body_pos.values())
         for i, adr in self._free_qposadr.items():
             m.qpos0[adr : adr + 3] = geometry.body_pos[i]
             m.qpos_spring[adr : adr + 3] = geometry.body_pos[i]
         if geometry.joint_pos:
             m.jnt_pos[list(geometry.joint_pos)] = list(geometry.joint_pos.values())
-        for j, ref in geometry.joint_ref.items():
-            m.qpos0[self._qposadr[j]] = ref
+        if geometry.joint_ref:
+            qpos0 = m.qpos0
+            for j, ref in geometry.joint_ref.items():
+                qpos0[self._qposadr[j]] = ref
         if geometry.geom_pos:
             m.geom_pos[list(geometry.geom_pos)] = list(geometry.geom_pos.values())
+        halves = {}
         for i, fromto in geometry.geom_fromto.items():
             # As the compiler does: the capsule sits at the midpoint, half as long as the segment,
             # oriented along from - to.
-            m.geom_pos[i] = (fromto[:3] + fromto[3:]) / 2
+            m.geom_pos[i] = [(fromto[k] + fromto[k + 3]) / 2 for k in range(3)]
             vec = [fromto[0] - fromto[3], fromto[1] - fromto[4], fromto[2] - fromto[5]]
-            geometry.geom_size[i][1] = _normvec(vec) / 2
+            halves[i] = _normvec(vec) / 2
             m.geom_quat[i] = _z2quat(vec)
-        geoms = self._geoms
-        size = np.array([geometry.geom_size[i] for i in geoms.tolist()])
-        radius, half = size[:, 0], size[:, 1]
-        mass, inertia = _capsule_mass_inertia(self._density, radius, half)
-        if self._is_sphere.any():
-            s = self._is_sphere
-            mass[s], inertia[s] = _sphere_mass_inertia(self._density[s], radius[s])
-        m.geom_size[geoms] = size
-        m.geom_rbound[geoms] = np.where(self._is_sphere, radius, radius + half)
-        aabb = np.zeros((len(geoms), 6))
-        aabb[:, 3] = radius
-        aabb[:, 4] = radius
-        aabb[:, 5] = np.where(self._is_sphere, radius, radius + half)
-        m.geom_aabb[geoms] = aabb
-        bodies = self._bodies
-        m.body_mass[bodies] = mass
-        m.body_inertia[bodies] = inertia
+        sizes, masses, inertias, rbounds, aabbs = [], [], [], [], []
+        for i, _, _, density, sphere in self._geoms:
+            radius, half, third = geometry.geom_size[i]
+            half = halves.get(i, half)
+            size = [radius, half, third]
+            if sphere:
+                mass, inertia = _sphere_mass_inertia(density, radius)
+                rbound = radius
+            else:
+                mass, inertia = _capsule_mass_inertia(density, radius, half)
+                rbound = radius + half
+            sizes.append(size)
+            masses.append(mass)
+            inertias.append(inertia)
+            rbounds.append(rbound)
+            aabbs.append([0.0, 0.0, 0.0, radius, radius, rbound])
+        geoms, bodies = self._geom_ids, self._body_ids
+        aabbs = np.array(aabbs)
+        m.geom_size[geoms] = sizes
+        m.geom_rbound[geoms] = rbounds
+        m.geom_aabb[geoms] = aabbs
+        # One geom per body: the body's inertial frame is the geom's frame.
+        m.body_mass[bodies] = masses
+        m.body_inertia[bodies] = inertias
         m.body_ipos[bodies] = m.geom_pos[geoms]
-        m.body_iquat[bodies] = m.geom_quat[geoms]
-        m.bvh_aabb[self._bvh] = aabb
-        mujoco.mj_setConst(m, self._data)
+        if geometry.geom_fromto:  # the only geoms whose orientation a design changes
+            m.body_iquat[bodies] = m.geom_quat[geoms]
+        m.bvh_aabb[self._bvh_ids] = aabbs
+        mujoco.mj_setConst(self.model, self._data)
         self._set_statistics()
+
+    def _setup_statistics(self) -> None:
+        m = self.model
+        plane = np.zeros(m.ngeom)
+        for i in range(m.ngeom):
+            if int(m.geom_type[i]) == _PLANE:
+                size = m.geom_size[i]
+                plane[i] = max(size[0], size[1]) * 0.1 if (size[0] or size[1]) else 1.0
+        self._plane_rbound = plane
+        self._diag = m.M_rowadr + m.M_rownnz - 1  # diagonal entries of the CSR mass matrix
+        # Candidates for each body's size (setStat's rules), grouped by body for one
+        # maximum.reduceat: the distances from the centre of mass of a joint's body and of its
+        # parent to the joint's anchor, and of a body to its geoms' centres plus their bounding
+        # radii (all of them capsules and spheres, whose radii are positive).
+        jnt_body = m.jnt_bodyid
+        geoms = np.flatnonzero(m.geom_bodyid > 0)
+        if not np.all(m.geom_rbound[geoms] > 0):
+            raise ValueError(f"{self.robot.name}: a body geom has no bounding radius")
+        owner = np.concatenate([jnt_body, m.body_parentid[jnt_body], m.geom_bodyid[geoms]])
+        order = np.argsort(owner, kind="stable")
+        order = order[owner[order] != 0]  # the world's size is never used
+        self._size_from = owner  # whose centre of mass each distance starts at
+        self._size_order = order
+        owner = owner[order]
+        starts = np.flatnonzero(np.r_[True, np.diff(owner) != 0])
+        self._size_starts = starts
+        self._size_bodies = owner[starts] - 1  # rows of the list of bodies without the world
+        self._stat_geoms = geoms
+        self._n_joint_candidates = 2 * m.njnt
 
     def _set_statistics(self) -> None:
         # The compiler's model statistics (engine_setconst.c, setStat), which mj_setConst of this
-        # MuJoCo leaves alone. They matter: stat.meaninertia scales the solver's tolerance.
-        m, d = self.model, self._data
-        d.qpos[:] = m.qpos0
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        rbound = np.where(m.geom_rbound > 0, m.geom_rbound, self._plane_rbound)
-        points = np.concatenate([d.xpos[1:], d.xipos[1:], d.xanchor, d.site_xpos])
-        xmin = np.minimum(points.min(axis=0), (d.geom_xpos - rbound[:, None]).min(axis=0))
-        xmax = np.maximum(points.max(axis=0), (d.geom_xpos + rbound[:, None]).max(axis=0))
+        # MuJoCo leaves alone. meaninertia scales the constraint solver's tolerance and meanmass
+        # may scale perturbations: both are summed exactly as MuJoCo does. center, extent and
+        # meansize only scale the visualization: numpy's sums and norms give them to rounding.
+        model, data, m, d = self.model, self._data, self._m, self._d
         stat = m.stat
+        nbody = m.nbody
+        stat.meanmass = _sequential_sum(m.body_mass[1:].tolist()) / (nbody - 1)
+        # mj_setConst left the mass matrix of qpos0 in the scratch data (its last stage moves
+        # the bodies to qpos_spring, but does not touch the mass matrix).
+        stat.meaninertia = _sequential_sum(d.M[self._diag].tolist()) / m.nv
+        d.qpos[:] = m.qpos0
+        mujoco.mj_kinematics(model, data)
+        xipos, xanchor, geom_xpos = d.xipos, d.xanchor, d.geom_xpos
+        rbound = np.maximum(m.geom_rbound, self._plane_rbound)[:, None]
+        # A geom's centre +- its radius can only widen the box on its own side, so one array
+        # serves both the minimum and the maximum.
+        points = np.concatenate(
+            [d.xpos[1:], xipos[1:], xanchor, d.site_xpos, geom_xpos - rbound, geom_xpos + rbound]
+        )
+        xmin, xmax = points.min(axis=0), points.max(axis=0)
         stat.center[:] = (xmin + xmax) * 0.5
         extent = stat.extent
         if xmax[0] > xmin[0]:
-            span = xmax - xmin
-            extent = max(1e-5, max(span[0], max(span[1], span[2])))
-        # Body sizes: the farthest joint anchor or geom surface from the body's centre of mass.
-        body = np.zeros(m.nbody)
-        jb = m.jnt_bodyid
-        np.maximum.at(body, jb, _dist3(d.xipos[jb], d.xanchor))
-        parent = m.body_parentid[jb]
-        np.maximum.at(body, parent, _dist3(d.xipos[parent], d.xanchor))
-        body[0] = 0.0
-        g = self._geom_in_body[m.geom_rbound[self._geom_in_body] > 0]
-        gb = m.geom_bodyid[g]
-        np.maximum.at(body, gb, m.geom_rbound[g] + _dist3(d.xipos[gb], d.geom_xpos[g]))
-        body[1:] = np.maximum(body[1:], 1e-5)
-        meansize = _sequential_sum(body[1:] / (m.nbody - 1))
+            extent = max(1e-5, float((xmax - xmin).max()))
+        g = self._stat_geoms
+        dif = xipos[self._size_from] - np.concatenate([xanchor, xanchor, geom_xpos[g]])
+        candidates = np.sqrt(np.einsum("ij,ij->i", dif, dif))
+        candidates[self._n_joint_candidates :] += m.geom_rbound[g]
+        body = np.zeros(nbody - 1)
+        body[self._size_bodies] = np.maximum.reduceat(
+            candidates[self._size_order], self._size_starts
+        )
+        meansize = float(np.maximum(body, 1e-5).sum()) / (nbody - 1)
         stat.meansize = meansize
-        m.dof_length[:] = np.where(self._rotational, body[m.dof_bodyid], 1.0)
         stat.extent = max(extent, 2 * meansize)
-        stat.meanmass = _sequential_sum(m.body_mass[1:]) / (m.nbody - 1)
-        stat.meaninertia = _sequential_sum(d.M[self._diag]) / m.nv
+        # (dof_length, which setStat also sets, mj_setConst has already set.)
 
 
 def _normvec(vec: list[float]) -> float:

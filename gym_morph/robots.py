@@ -48,11 +48,11 @@ class Geometry:
         root_height: Height of the root body above the ground at qpos0, in metres.
     """
 
-    body_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
-    geom_size: dict[int, NDArray[np.float64]] = field(default_factory=dict)
-    geom_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
-    geom_fromto: dict[int, NDArray[np.float64]] = field(default_factory=dict)
-    joint_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    body_pos: dict[int, list[float]] = field(default_factory=dict)
+    geom_size: dict[int, list[float]] = field(default_factory=dict)
+    geom_pos: dict[int, list[float]] = field(default_factory=dict)
+    geom_fromto: dict[int, list[float]] = field(default_factory=dict)
+    joint_pos: dict[int, list[float]] = field(default_factory=dict)
     joint_ref: dict[int, float] = field(default_factory=dict)
     root_height: float = 0.0
 
@@ -85,9 +85,16 @@ class Robot:
     def _geometry(self, x: NDArray[np.float64]) -> Geometry:
         raise NotImplementedError
 
-    def geometry(self, design: DesignLike) -> Geometry:
-        """Validate ``design`` and return the geometry it implies."""
-        return self._geometry(self.design_space.validate(design))
+    def geometry(self, design: DesignLike, validate: bool = True) -> Geometry:
+        """The geometry that ``design`` implies.
+
+        Args:
+            design: A design of :attr:`design_space`.
+            validate: Check ``design`` first; ``False`` is for callers that already hold a
+                validated float64 array (the env's hot path).
+        """
+        x = self.design_space.validate(design) if validate else design
+        return self._geometry(x)  # type: ignore[arg-type]
 
     def height_scale(self, geometry: Geometry) -> float:
         """Standing height of a design relative to the default design's."""
@@ -98,8 +105,8 @@ class Robot:
         return self.spec.body(name)
 
     @staticmethod
-    def _vec(values) -> NDArray[np.float64]:
-        return np.array(values, dtype=np.float64)
+    def _vec(values) -> tuple[float, ...]:
+        return tuple(float(v) for v in values)
 
 
 class _PlanarWalker(Robot):
@@ -159,40 +166,49 @@ class _PlanarWalker(Robot):
     def _geometry(self, x: NDArray[np.float64]) -> Geometry:
         default = self.design_space.default
         # Changes of length, exactly zero at the default design, so that it reproduces the XML.
-        d_torso, d_thigh, d_leg, d_foot = x[0::2] - default[0::2]
-        r_torso, r_thigh, r_leg, r_foot = x[1::2]
-        foot_scale = x[6] / default[6]
+        # Plain floats: this runs at every design change, and numpy is slow on 3-vectors.
+        d_torso, d_thigh, d_leg, d_foot = (x[0::2] - default[0::2]).tolist()
+        r_torso, r_thigh, r_leg, r_foot = x[1::2].tolist()
+        foot_scale = float(x[6] / default[6])
         g = Geometry()
         # Lowest point at qpos0: the bottom of the foot or of the leg capsule, whichever is
         # wider, below the ankle; keep its clearance.
         d_height = (
-            0.5 * d_torso + d_thigh + d_leg + (max(r_foot, r_leg) - max(default[7], default[5]))
+            0.5 * d_torso
+            + d_thigh
+            + d_leg
+            + (max(r_foot, r_leg) - max(float(default[7]), float(default[5])))
         )
         ref = self._ref
-        g.body_pos[self.root_id] = ref["torso_pos"] + (0.0, 0.0, d_height)
+        g.body_pos[self.root_id] = _shifted(ref["torso_pos"], 2, d_height)
         g.joint_ref[self._rootz.id] = ref["rootz_ref"] + d_height
-        g.root_height = float(ref["torso_pos"][2] + d_height)
-        g.geom_size[self._torso_geom.id] = self._vec(
-            (r_torso, ref["torso_size"][1] + 0.5 * d_torso, 0.0)
-        )
+        g.root_height = ref["torso_pos"][2] + d_height
+        g.geom_size[self._torso_geom.id] = [r_torso, ref["torso_size"][1] + 0.5 * d_torso, 0.0]
         for leg_ref in self._leg_ref:
             body, pos = leg_ref["thigh"]
-            g.body_pos[body] = pos + (0.0, 0.0, -0.5 * d_torso)
+            g.body_pos[body] = _shifted(pos, 2, -0.5 * d_torso)
             geom, pos, size = leg_ref["thigh_geom"]
-            g.geom_pos[geom] = pos + (0.0, 0.0, -0.5 * d_thigh)
-            g.geom_size[geom] = self._vec((r_thigh, size[1] + 0.5 * d_thigh, 0.0))
+            g.geom_pos[geom] = _shifted(pos, 2, -0.5 * d_thigh)
+            g.geom_size[geom] = [r_thigh, size[1] + 0.5 * d_thigh, 0.0]
             body, pos = leg_ref["leg"]
-            g.body_pos[body] = pos + (0.0, 0.0, -(d_thigh + 0.5 * d_leg))
+            g.body_pos[body] = _shifted(pos, 2, -(d_thigh + 0.5 * d_leg))
             geom, size = leg_ref["leg_geom"]
-            g.geom_size[geom] = self._vec((r_leg, size[1] + 0.5 * d_leg, 0.0))
+            g.geom_size[geom] = [r_leg, size[1] + 0.5 * d_leg, 0.0]
             joint, pos = leg_ref["leg_joint"]
-            g.joint_pos[joint] = pos + (0.0, 0.0, 0.5 * d_leg)
+            g.joint_pos[joint] = _shifted(pos, 2, 0.5 * d_leg)
             body, pos = leg_ref["foot"]
-            g.body_pos[body] = pos + (0.0, 0.0, -0.5 * d_leg)
+            g.body_pos[body] = _shifted(pos, 2, -0.5 * d_leg)
             geom, pos, size = leg_ref["foot_geom"]
-            g.geom_pos[geom] = pos + (self._foot_centre * (foot_scale - 1.0), 0.0, 0.0)
-            g.geom_size[geom] = self._vec((r_foot, size[1] + 0.5 * d_foot, 0.0))
+            g.geom_pos[geom] = _shifted(pos, 0, self._foot_centre * (foot_scale - 1.0))
+            g.geom_size[geom] = [r_foot, size[1] + 0.5 * d_foot, 0.0]
         return g
+
+
+def _shifted(vec: tuple[float, ...], axis: int, delta: float) -> list[float]:
+    """``vec`` with ``delta`` added to one component."""
+    out = list(vec)
+    out[axis] += delta
+    return out
 
 
 class Hopper(_PlanarWalker):
@@ -237,14 +253,14 @@ class Ant(Robot):
             for segment in self._segments:
                 geom = body.geoms[0]
                 fromto = self._vec(geom.fromto)
-                axis = fromto[3:] - fromto[:3]
-                length = math.sqrt(axis @ axis)
+                axis = [fromto[3 + k] - fromto[k] for k in range(3)]
+                length = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
                 child = body.bodies[0] if body.bodies else None
                 segments.append(
                     {
                         "geom": geom.id,
                         "fromto": fromto,
-                        "unit": axis / length,
+                        "unit": tuple(a / length for a in axis),
                         "child": None if child is None else (child.id, self._vec(child.pos)),
                     }
                 )
@@ -256,26 +272,28 @@ class Ant(Robot):
 
     def _geometry(self, x: NDArray[np.float64]) -> Geometry:
         default = self.design_space.default
-        d = x - default
+        d = (x - default).tolist()
+        xs = x.tolist()
         g = Geometry()
         # At qpos0 the legs lie flat through the torso centre: the lowest point is the widest
         # of the torso sphere and the capsules, below the centre.
         d_height = float(np.max(x[0::2]) - np.max(default[0::2]))
-        g.body_pos[self.root_id] = self._torso_pos + (0.0, 0.0, d_height)
-        g.root_height = float(self._torso_pos[2] + d_height)
-        g.geom_size[self._torso_geom.id] = self._vec((x[0], 0.0, 0.0))
+        g.body_pos[self.root_id] = _shifted(self._torso_pos, 2, d_height)
+        g.root_height = self._torso_pos[2] + d_height
+        g.geom_size[self._torso_geom.id] = [xs[0], 0.0, 0.0]
         i = 1
         for segments in self._legs:
             for seg in segments:
-                d_length, radius = d[i], x[i + 1]
-                shift = seg["unit"] * d_length
-                fromto = seg["fromto"].copy()
-                fromto[3:] += shift
+                d_length, radius = d[i], xs[i + 1]
+                unit = seg["unit"]
+                fromto = list(seg["fromto"])
+                for k in range(3):
+                    fromto[3 + k] += unit[k] * d_length
                 g.geom_fromto[seg["geom"]] = fromto
-                g.geom_size[seg["geom"]] = self._vec((radius, 0.0, 0.0))
+                g.geom_size[seg["geom"]] = [radius, 0.0, 0.0]
                 if seg["child"] is not None:
                     body, pos = seg["child"]
-                    g.body_pos[body] = pos + shift
+                    g.body_pos[body] = [pos[k] + unit[k] * d_length for k in range(3)]
                 i += 2
         return g
 

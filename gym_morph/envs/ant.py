@@ -186,15 +186,14 @@ class MorphAntEnv(MorphMujocoEnv):
         height = state[2] - state[0] * self._slope
         return bool(min_z * self._height_scale <= height <= max_z * self._height_scale)
 
-    def _v5_obs(self) -> NDArray[np.float64]:
+    def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         position = self.data.qpos.flatten()
         velocity = self.data.qvel.flatten()
         if self._exclude_current_positions_from_observation:
             position = position[2:]
         if self._include_cfrc_ext_in_observation:
-            contact_force = self.contact_forces[1:].flatten()
-            return np.concatenate((position, velocity, contact_force))
-        return np.concatenate((position, velocity))
+            return position, velocity, self.contact_forces[1:].flatten()
+        return position, velocity
 
     def step(self, action: NDArray[np.float32]) -> tuple:
         xy_position_before = self.data.body(self._main_body).xpos[:2].copy()
@@ -218,13 +217,7 @@ class MorphAntEnv(MorphMujocoEnv):
         }
         reward = self._finish_reward(terms)
         info.update(terms)
-        if unstable:
-            return self._unstable_step(info)
-        info["sim_unstable"] = False
-        terminated = (not healthy) and self._terminate_when_unhealthy
-        if self.render_mode == "human":
-            self.render()
-        return self._get_obs(), reward, terminated, False, self._info(info)
+        return self._end_step(unstable, reward, healthy, info)
 
     def reset_model(self) -> NDArray[np.float64]:
         noise_low = -self._reset_noise_scale

@@ -35,17 +35,13 @@ DesignSampler = Callable[[np.random.Generator], SamplerResult]
 # changes the reset noise.
 _DESIGN_STREAM = 0x6D6F7270
 
-_INSTABILITY_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
 
 
 class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
 
-    Subclasses set ``robot_name`` and implement ``_v5_obs``, ``_healthy`` and ``_step_physics``.
+    Subclasses set ``robot_name`` and implement ``step``, ``reset_model``, ``_v5_obs_parts`` and
+    ``_v5_reset_info`` as their v5 twin does.
     """
 
     robot_name: str = ""
@@ -90,6 +86,10 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
             "render_fps": int(np.round(1.0 / self.dt)),
         }
         self._writer = DesignWriter(self.model, self.robot)
+        # A live view of MuJoCo's counters of bad qpos, qvel and qacc warnings (consecutive).
+        self._instability_counts = self.data.warning.number[
+            int(mujoco.mjtWarning.mjWARN_BADQPOS) : int(mujoco.mjtWarning.mjWARN_BADQACC) + 1
+        ]
         self._set_design_constants()
         limited = [
             j
@@ -165,7 +165,7 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         self.init_qpos = self.model.qpos0.copy()
 
     def _apply_design(self, design: NDArray[np.float64]) -> None:
-        geometry = self.robot.geometry(design)
+        geometry = self.robot.geometry(design, validate=False)  # validated by the caller
         self._writer.apply(geometry)
         self._geometry = geometry
         self._design = design
@@ -188,16 +188,20 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         if seed is not None:
             self._design_rng = np.random.default_rng([seed, _DESIGN_STREAM])
         design = self._next_design()
-        if design is not None and not np.array_equal(design, self._design):
+        if design is not None and design.tobytes() != self._design.tobytes():
             self._apply_design(design)
         return super().reset(seed=seed, options=options)
 
     def _get_obs(self) -> NDArray[np.float64]:
         if self._design_in_obs:
-            return np.concatenate((self._v5_obs(), self._design_obs))
-        return self._v5_obs()
+            return np.concatenate((*self._v5_obs_parts(), self._design_obs))
+        return np.concatenate(self._v5_obs_parts())
 
     def _v5_obs(self) -> NDArray[np.float64]:
+        """The observation of the v5 twin (without the design)."""
+        return np.concatenate(self._v5_obs_parts())
+
+    def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         raise NotImplementedError
 
     def _healthy_z(self, z_range: tuple[float, float], z: float, x: float) -> bool:
@@ -221,17 +225,14 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         return reward
 
     def _simulate(self, action: NDArray[np.float32]) -> bool:
-        """Step the physics; return whether the simulation went unstable."""
-        # MuJoCo resets the state itself when it detects a blow-up and counts a warning; a
-        # change of those counters (or a non-finite state) is the sign.
-        before = [self.data.warning[w].number for w in _INSTABILITY_WARNINGS]
+        """Step the physics; return whether MuJoCo had to reset a blown-up simulation."""
+        # On a NaN, infinite or huge qpos, qvel or qacc MuJoCo resets the data in the middle of
+        # the step and counts a warning. It checks qacc before integrating, so a step that
+        # passed leaves a finite state: the counters are all there is to watch.
+        counts = self._instability_counts
+        before = counts.tobytes()
         self.do_simulation(action, self.frame_skip)
-        after = [self.data.warning[w].number for w in _INSTABILITY_WARNINGS]
-        return bool(
-            after != before
-            or not np.isfinite(self.data.qpos).all()
-            or not np.isfinite(self.data.qvel).all()
-        )
+        return counts.tobytes() != before
 
     def _info(self, info: dict[str, Any]) -> dict[str, Any]:
         info["design"] = self._design.copy()
@@ -244,6 +245,19 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
 
     def _v5_reset_info(self) -> dict[str, Any]:
         raise NotImplementedError
+
+    def _end_step(
+        self, unstable: bool, reward: float, healthy: bool, info: dict[str, Any]
+    ) -> tuple:
+        """The step's return value, as v5 makes it, or the end of an unstable episode."""
+        if unstable:
+            return self._unstable_step(info)
+        obs = self._get_obs()
+        info["sim_unstable"] = False
+        terminated = (not healthy) and self._terminate_when_unhealthy
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, self._info(info)
 
     def _unstable_step(self, info: dict[str, Any]) -> tuple:
         # Report a blown-up simulation as the end of the episode, never as an exception; the

@@ -51,12 +51,12 @@ class _PlanarMorphEnv(MorphMujocoEnv):
     def _healthy_state(self) -> bool:
         return True
 
-    def _v5_obs(self) -> NDArray[np.float64]:
+    def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         position = self.data.qpos.flatten()
         velocity = np.clip(self.data.qvel.flatten(), -10, 10)
         if self._exclude_current_positions_from_observation:
             position = position[1:]
-        return np.concatenate((position, velocity)).ravel()
+        return position, velocity
 
     def step(self, action: NDArray[np.float32]) -> tuple:
         x_position_before = self.data.qpos[0]
@@ -76,13 +76,7 @@ class _PlanarMorphEnv(MorphMujocoEnv):
         }
         reward = self._finish_reward(terms)
         info.update(terms)
-        if unstable:
-            return self._unstable_step(info)
-        info["sim_unstable"] = False
-        terminated = (not healthy) and self._terminate_when_unhealthy
-        if self.render_mode == "human":
-            self.render()
-        return self._get_obs(), reward, terminated, False, self._info(info)
+        return self._end_step(unstable, reward, healthy, info)
 
     def reset_model(self) -> NDArray[np.float64]:
         noise_low = -self._reset_noise_scale
