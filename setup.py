@@ -21,6 +21,7 @@ setup(
         "mujoco>=4.0,<5",
         "numpy>=1.26",
         "imageio>=2.30",
+        "tqdm>=4.60",
     ],
     extras_require={
         "dev": [
