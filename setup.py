@@ -15,7 +15,6 @@ setup(
     python_requires=">=3.11",
     packages=find_packages(include=["gym_morph", "gym_morph.*"]),
     package_data={"gym_morph": ["assets/*.xml"]},
-    include_package_data=True,
     install_requires=[
         "gymnasium[mujoco]>=1.4,<2",
         "mujoco>=4.0,<5",
