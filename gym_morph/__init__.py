@@ -24,6 +24,7 @@ if sys.platform.startswith("linux") and not (
 
 from gym_morph.design import DesignLike, DesignSpace, UniformDesignSampler  # noqa: E402
 from gym_morph.envs import (  # noqa: E402
+    DesignAPI,
     DesignSampler,
     MorphAntEnv,
     MorphHopperEnv,
@@ -38,6 +39,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ENV_IDS",
+    "DesignAPI",
     "DesignLike",
     "DesignSampler",
     "DesignSpace",

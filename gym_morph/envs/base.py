@@ -10,8 +10,7 @@ subclasses hold those, line for line.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, Union
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -21,23 +20,11 @@ from gymnasium.spaces import Box
 from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike, DesignSpace
+from gym_morph.envs.design_api import DesignAPI
 from gym_morph.model import DesignWriter, apply_to_spec, make_spec
 from gym_morph.robots import Robot, get_robot
 
-#: What a design sampler returns: a design, or a design and a dict of facts about how it was
-#: drawn (a mixture component, an unclipped sample, ...) that the env reports in
-#: ``info["design_info"]``.
-SamplerResult = Union[DesignLike, tuple[DesignLike, dict[str, Any]]]
-#: A design sampler: called with the env's design generator at every reset.
-DesignSampler = Callable[[np.random.Generator], SamplerResult]
-
-# Seeds the env's design generator apart from ``np_random``, so that drawing designs never
-# changes the reset noise.
-_DESIGN_STREAM = 0x6D6F7270
-
-
-
-class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
+class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
 
     Subclasses set ``robot_name`` and implement ``step``, ``reset_model``, ``_v5_obs_parts`` and
@@ -59,7 +46,7 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
     ) -> None:
         self.robot: Robot = get_robot(self.robot_name)
         space = self.robot.design_space
-        self._design = space.default.copy() if design is None else space.validate(design)
+        self._init_design(design)
         if not math.isfinite(incline_deg) or abs(incline_deg) >= 45:
             raise ValueError(f"incline_deg={incline_deg} must be a finite angle in (-45, 45)")
         if joint_limit_cost_weight < 0:
@@ -68,10 +55,6 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         self._slope = math.tan(math.radians(incline_deg))
         self._design_in_obs = design_in_obs
         self._joint_limit_cost_weight = float(joint_limit_cost_weight)
-        self._pending: NDArray[np.float64] | None = None
-        self._sampler: DesignSampler | None = None
-        self._design_info: dict[str, Any] = {}
-        self._design_rng = np.random.default_rng()
         self._geometry = self.robot.geometry(self._design)
         MujocoEnv.__init__(
             self,
@@ -112,38 +95,9 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         return self.robot.design_space
 
     @property
-    def design(self) -> NDArray[np.float64]:
-        """A copy of the design of the current episode, in physical units."""
-        return self._design.copy()
-
-    @property
     def incline_deg(self) -> float:
         """Slope of the ground along +x, in degrees."""
         return self._incline_deg
-
-    def set_design(self, design: DesignLike) -> None:
-        """Use ``design`` from the next ``reset()`` on, and remove any installed sampler.
-
-        Raises:
-            ValueError, KeyError: If ``design`` is invalid; nothing changes then.
-        """
-        self._pending = self.design_space.validate(design)
-        self._sampler = None
-
-    def set_design_sampler(self, sampler: DesignSampler | None) -> None:
-        """Draw a new design from ``sampler`` at every ``reset()``; ``None`` stops it.
-
-        ``sampler(rng)`` gets the env's own design generator (seeded by ``reset(seed=...)``,
-        apart from the reset-noise generator) and returns a design, or ``(design, facts)`` where
-        ``facts`` is a dict reported in ``info["design_info"]``. Install it with
-        ``vec_env.env_method("set_design_sampler", sampler)`` so that it reaches the env through
-        wrappers and subprocesses; it must then be picklable. After ``None``, the design of the
-        last episode stays.
-        """
-        if sampler is not None and not callable(sampler):
-            raise TypeError(f"a design sampler must be callable as sampler(rng), got {sampler!r}")
-        self._sampler = sampler
-        self._pending = None
 
     @property
     def standing_height(self) -> float:
@@ -171,25 +125,10 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         self._design = design
         self._set_design_constants()
 
-    def _next_design(self) -> NDArray[np.float64] | None:
-        if self._sampler is not None:
-            result = self._sampler(self._design_rng)
-            facts: dict[str, Any] = {}
-            if isinstance(result, tuple):
-                result, facts = result
-            self._design_info = dict(facts)
-            return self.design_space.validate(result)
-        pending, self._pending = self._pending, None
-        return pending
-
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
-        if seed is not None:
-            self._design_rng = np.random.default_rng([seed, _DESIGN_STREAM])
-        design = self._next_design()
-        if design is not None and design.tobytes() != self._design.tobytes():
-            self._apply_design(design)
+        self._begin_episode(seed)
         return super().reset(seed=seed, options=options)
 
     def _get_obs(self) -> NDArray[np.float64]:
@@ -234,12 +173,6 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
         self.do_simulation(action, self.frame_skip)
         return counts.tobytes() != before
 
-    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
-        info["design"] = self._design.copy()
-        if self._design_info:
-            info["design_info"] = dict(self._design_info)
-        return info
-
     def _get_reset_info(self) -> dict[str, Any]:
         return self._info(self._v5_reset_info())
 
@@ -272,20 +205,11 @@ class MorphMujocoEnv(MujocoEnv, utils.EzPickle):
     # --------------------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
         state = utils.EzPickle.__getstate__(self)
-        state["morph"] = {
-            "design": self._design,
-            "pending": self._pending,
-            "sampler": self._sampler,
-            "design_rng": self._design_rng.bit_generator.state,
-        }
+        state["design_api"] = self._design_state()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        morph = state.pop("morph", None)
+        design_state = state.pop("design_api", None)
         utils.EzPickle.__setstate__(self, state)
-        if morph is not None:
-            if not np.array_equal(morph["design"], self._design):
-                self._apply_design(np.array(morph["design"]))
-            self._pending = morph["pending"]
-            self._sampler = morph["sampler"]
-            self._design_rng.bit_generator.state = morph["design_rng"]
+        if design_state is not None:
+            self._load_design_state(design_state)

@@ -397,3 +397,22 @@ def test_docstring_documents_the_design_space(env_id):
     for section in ("## Description", "## Action Space", "## Observation Space", "## Rewards",
                     "## Starting State", "## Episode End", "## Arguments", "## Version History"):
         assert section in doc
+
+
+def test_infos_never_share_containers_across_calls():
+    # Gymnasium's passive checker warns when infos share objects; design facts hold arrays.
+    env = gym.make("MorphHopper-v0")
+    space = env.unwrapped.design_space
+
+    def sampler(rng):
+        return space.sample(rng), {"u": rng.standard_normal(space.dim), "component": 0}
+
+    env.unwrapped.set_design_sampler(sampler)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, info0 = env.reset(seed=0)
+        _, _, _, _, info1 = env.step(env.action_space.sample())
+        _, _, _, _, info2 = env.step(env.action_space.sample())
+    assert info0["design_info"]["u"] is not info1["design_info"]["u"]
+    np.testing.assert_array_equal(info1["design_info"]["u"], info2["design_info"]["u"])
+    assert info1["design"] is not info2["design"]
