@@ -13,7 +13,7 @@ setup(
     long_description_content_type="text/markdown",
     license="MIT",
     python_requires=">=3.11",
-    packages=find_packages(include=["gym_morph", "gym_morph.*"]),
+    packages=find_packages(include=["gym_morph", "gym_morph.*", "codesign", "codesign.*"]),
     package_data={"gym_morph": ["assets/*.xml"]},
     install_requires=[
         "gymnasium[mujoco]>=1.4,<2",
@@ -21,11 +21,11 @@ setup(
         "numpy>=1.26",
         "imageio>=2.30",
         "tqdm>=4.60",
+        "stable-baselines3>=2.9,<3",
+        "tensorboard>=2.10",
     ],
+    entry_points={"console_scripts": ["codesign = codesign.cli:main"]},
     extras_require={
-        "dev": [
-            "pytest>=8",
-            "stable-baselines3>=2.9,<3",
-        ],
+        "dev": ["pytest>=8"],
     },
 )

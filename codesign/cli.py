@@ -1,0 +1,166 @@
+"""The ``codesign`` command.
+
+::
+
+    codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--n-envs 8]
+                   [--vec dummy|subproc] [--preset default|paper] [--resume]
+    codesign eval RUN_DIR --episodes 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from stable_baselines3.common.callbacks import BaseCallback
+from tqdm import tqdm
+
+from codesign.presets import PRESETS
+
+
+class ProgressBar(BaseCallback):
+    """A tqdm bar over training steps, showing the phase, alive components and recent return."""
+
+    def __init__(self, total: int, codesign) -> None:
+        super().__init__()
+        self.total = total
+        self.codesign = codesign
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        assert self.bar is not None
+        self.bar.update(self.num_timesteps - self.bar.n)
+        return True
+
+    def _on_rollout_start(self) -> None:
+        assert self.bar is not None
+        cd = self.codesign
+        phase = cd.schedule.phase(self.num_timesteps, cd.total_timesteps)
+        returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
+        self.bar.set_postfix(
+            phase=phase,
+            alive=cd.distribution.n_alive,
+            ret=f"{sum(returns) / len(returns):.0f}" if returns else "-",
+            eval_steps=cd.eval_timesteps,
+        )
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _timesteps(text: str) -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--timesteps must be a number such as 2e6, got {text!r}")
+    if value <= 0 or value != int(value):
+        raise argparse.ArgumentTypeError(f"--timesteps must be a positive whole number, got {text}")
+    return int(value)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="codesign", description="Joint design and control optimization.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="co-design a robot's body and its policy")
+    t.add_argument("env_id", help="e.g. MorphHopper-v0")
+    t.add_argument("--timesteps", type=_timesteps, required=True, help="training steps, e.g. 2e6")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")
+    t.add_argument("--n-envs", type=int, default=None, help="parallel envs (preset: 8)")
+    t.add_argument("--vec", choices=["dummy", "subproc"], default="dummy")
+    t.add_argument("--preset", choices=sorted(PRESETS), default="default")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--prune-designs", type=int, default=None, help="designs per component when pruning (100)")
+    t.add_argument("--histogram-every", type=int, default=None, help="steps between reward histograms")
+    t.add_argument("--histogram-designs", type=int, default=None, help="designs per histogram (100)")
+    t.add_argument("--eval-episodes", type=int, default=None, help="episodes of the final evaluation (100)")
+    t.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
+    e = sub.add_parser("eval", help="re-evaluate a finished run")
+    e.add_argument("run_dir")
+    e.add_argument("--episodes", type=int, default=100)
+    e.add_argument("--seed", type=int, default=0)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``codesign`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    # Imported here so that `codesign --help` answers at once.
+    from codesign import runner
+
+    if args.command == "eval":
+        try:
+            report = runner.evaluate(args.run_dir, episodes=args.episodes, seed=args.seed)
+        except (ValueError, FileNotFoundError) as err:
+            print(f"codesign eval: error: {err}", file=sys.stderr)
+            return 2
+        print(json.dumps(report, indent=2))
+        return 0
+
+    overrides = {
+        key: value
+        for key, value in (
+            ("prune_designs", args.prune_designs),
+            ("histogram_every", args.histogram_every),
+            ("histogram_designs", args.histogram_designs),
+            ("eval_episodes", args.eval_episodes),
+        )
+        if value is not None
+    }
+    try:
+        result = runner.train(
+            args.env_id,
+            args.timesteps,
+            seed=args.seed,
+            out=args.out,
+            preset=args.preset,
+            n_envs=args.n_envs,
+            vec=args.vec,
+            resume=args.resume,
+            checkpoint_every=args.checkpoint_every,
+            callbacks=lambda codesign: [ProgressBar(args.timesteps, codesign)],
+            command=["codesign", *(argv if argv is not None else sys.argv[1:])],
+            **overrides,
+        )
+    except ValueError as err:
+        print(f"codesign train: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: checkpoint written; continue with\n  codesign train {args.env_id} "
+            f"--timesteps {args.timesteps} --out {args.out} --resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(summary(result))
+    return 0
+
+
+def summary(result) -> str:
+    """The final summary: design by parameter, evaluation return, steps used."""
+    lines = [
+        "",
+        f"co-design of {result.env_id} (seed {result.seed}) finished in {result.wall_time_s:.0f} s",
+        f"final design ({len(result.design)} parameters, metres):",
+    ]
+    width = max(len(n) for n in result.design)
+    lines += [f"  {name:<{width}}  {value:.4f}" for name, value in result.design.items()]
+    lines += [
+        f"evaluation return: {result.return_mean:.1f} +- {result.return_std:.1f} "
+        f"over {result.eval_episodes} episodes",
+        f"steps used: {result.timesteps_train:,} training + {result.timesteps_eval:,} evaluation "
+        f"= {result.timesteps_train + result.timesteps_eval:,}",
+    ]
+    if result.run_dir:
+        lines.append(f"run directory: {result.run_dir}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""Training envs for co-design: picklable factories, the design-API check, observation scaling."""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+import gym_morph  # noqa: F401  (registers the Morph ids in every process that unpickles this)
+from gym_morph import DesignSpace
+
+
+def make_env(env_id: str, **kwargs: Any) -> gym.Env:
+    """``gym.make(env_id)``, importable by subprocess workers (it registers gym_morph first)."""
+    return gym.make(env_id, **kwargs)
+
+
+def check_design_env(env_id: str) -> DesignSpace:
+    """Make one env of ``env_id`` and return its design space.
+
+    Raises:
+        ValueError: If the id is unknown, or the env lacks the design API of gym_morph
+            (``design_space``, ``set_design``, ``set_design_sampler``).
+    """
+    try:
+        env = make_env(env_id)
+    except gym.error.Error as err:
+        morph = ", ".join(gym_morph.ENV_IDS)
+        raise ValueError(f"unknown env id {env_id!r} ({err}); the Morph envs are: {morph}") from None
+    try:
+        u = env.unwrapped
+        missing = [a for a in ("design_space", "set_design", "set_design_sampler") if not hasattr(u, a)]
+        if missing:
+            raise ValueError(
+                f"{env_id} has no design API (missing {missing}): co-design needs an env whose "
+                "body is a design parameter, such as MorphHopper-v0"
+            )
+        return u.design_space
+    finally:
+        env.close()
+
+
+def make_vec_env(env_id: str, n_envs: int, vec: str = "dummy", seed: int | None = None) -> VecEnv:
+    """``n_envs`` Monitor-wrapped envs in a DummyVecEnv or SubprocVecEnv (``vec``)."""
+    fns = [partial(_monitored, env_id) for _ in range(n_envs)]
+    if vec == "dummy":
+        venv: VecEnv = DummyVecEnv(fns)
+    elif vec == "subproc":
+        venv = SubprocVecEnv(fns)
+    else:
+        raise ValueError(f"vec={vec!r} must be 'dummy' or 'subproc'")
+    if seed is not None:
+        venv.seed(seed)
+    return venv
+
+
+def _monitored(env_id: str) -> gym.Env:
+    return Monitor(make_env(env_id))
+
+
+class DesignVecNormalize(VecNormalize):
+    """``VecNormalize`` that leaves the design part of the observation alone.
+
+    The design is already in [-1, 1] and differs across envs by construction; normalizing it
+    by running statistics would blur exactly what the policy should read (the paper normalizes
+    everything but the design).
+
+    Args:
+        venv: The envs.
+        design_dim: Length of the design part at the end of each observation.
+        **kwargs: ``VecNormalize``'s.
+    """
+
+    def __init__(self, venv: VecEnv, design_dim: int, **kwargs: Any) -> None:
+        super().__init__(venv, **kwargs)
+        self.design_dim = design_dim
+
+    def _normalize_obs(self, obs: np.ndarray, obs_rms: Any) -> np.ndarray:
+        normalized = super()._normalize_obs(obs, obs_rms)
+        if self.design_dim:
+            normalized[..., -self.design_dim :] = obs[..., -self.design_dim :]
+        return normalized

@@ -1,0 +1,276 @@
+"""Every number that matters, in one place: PPO presets, the co-design schedule, the protocol.
+
+The co-design optimizer and the baselines import these; nothing else defines them.
+
+- ``paper``: the reference implementation's values (``shared/reference/nlimb.md``), made for
+  1e9 steps.
+- ``default``: for 1-5M steps on a small machine. It differs from ``paper`` in the PPO rollout
+  and update (``n_steps`` 256, ``batch_size`` 256, ``n_epochs`` 10, constant learning rate 3e-4,
+  constant clip range, no value clipping, SB3's Adam) and in the design learning rate (1e-2):
+  see the README for the evidence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from codesign.distribution import AdamConfig
+
+#: Final evaluation: episodes of the final design under the final policy (the paper's 100).
+EVAL_EPISODES = 100
+#: The final evaluation acts deterministically (the policy's mean action), as SB3's
+#: ``evaluate_policy`` does; pruning and reward histograms sample actions, as the reference did.
+EVAL_DETERMINISTIC = True
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When the design distribution is frozen, learned, pruned and fixed, as budget fractions.
+
+    Attributes:
+        warmup: First fraction of the budget: the policy learns, designs are sampled, the
+            distribution does not move.
+        prune_at: Fractions at which the worse half of the alive components is dropped.
+        finetune: Last fraction: every env uses the mode design and only the policy learns.
+    """
+
+    warmup: float = 0.1
+    prune_at: tuple[float, ...] = (0.2, 0.3, 0.4)
+    finetune: float = 0.1
+
+    def validate(self, total_timesteps: int, rollout_size: int) -> None:
+        """Check the fractions and that each phase holds at least one PPO rollout.
+
+        Raises:
+            ValueError: With what is wrong and the smallest budget that would do.
+        """
+        fractions = [self.warmup, *self.prune_at, 1.0 - self.finetune]
+        if not (0.0 <= self.warmup and 0.0 <= self.finetune and self.warmup + self.finetune < 1):
+            raise ValueError(
+                f"schedule warmup={self.warmup} and finetune={self.finetune} must be >= 0 and "
+                "sum to less than 1"
+            )
+        if any(b < a for a, b in zip(fractions, fractions[1:])):
+            raise ValueError(
+                f"schedule prune_at={self.prune_at} must be increasing and lie between "
+                f"warmup={self.warmup} and 1 - finetune={1 - self.finetune}"
+            )
+        design_phase = 1.0 - self.finetune - self.warmup
+        shortest = min(f for f in (self.warmup, design_phase, self.finetune) if f > 0)
+        needed = int(-(-rollout_size // shortest))  # ceil
+        if total_timesteps < needed:
+            raise ValueError(
+                f"total_timesteps={total_timesteps} is too small for this schedule: every phase "
+                f"needs at least one PPO rollout of {rollout_size} steps (n_envs x n_steps); use "
+                f"at least {needed} steps, or fewer envs or steps per rollout"
+            )
+
+    def phase(self, timesteps: int, total_timesteps: int) -> str:
+        """``"warmup"``, ``"design"`` or ``"finetune"`` at ``timesteps`` of the budget."""
+        if timesteps < self.warmup * total_timesteps:
+            return "warmup"
+        if timesteps < (1.0 - self.finetune) * total_timesteps:
+            return "design"
+        return "finetune"
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A complete hyperparameter set for co-design training (and the baselines' PPO).
+
+    Attributes:
+        name: Preset name.
+        n_envs: Parallel environments (the paper's 8).
+        n_steps: Steps per env per PPO rollout.
+        batch_size: PPO minibatch size.
+        n_epochs: PPO epochs per rollout.
+        learning_rate: PPO Adam learning rate (initial value when decayed).
+        lr_decay: Decay the learning rate (and the clip range, if ``clip_decay``) linearly to 0.
+        clip_range: PPO clip range.
+        clip_decay: Decay the clip range with the learning rate.
+        clip_range_vf: Value-function clip range, or None.
+        ent_coef: Entropy bonus.
+        vf_coef: Value loss weight.
+        gamma: Discount.
+        gae_lambda: GAE lambda.
+        max_grad_norm: PPO gradient-norm clip.
+        adam_betas: PPO Adam betas.
+        adam_eps: PPO Adam epsilon.
+        net_arch: Hidden layers of the separate policy and value MLPs (tanh).
+        log_std_init: Initial log std of the state-independent Gaussian policy.
+        clip_obs: Normalized observations are clipped to +- this.
+        norm_reward: Normalize rewards (the paper did not).
+        n_components: Mixture components at the start.
+        init: Initial means: ``"uniform"`` in [-0.8, 0.8] or ``"default"`` (the default design).
+        design_optim: Adam for the design distribution.
+        schedule: Budget fractions of the phases.
+        prune_designs: Designs sampled per alive component at each pruning, one episode each.
+        histogram_designs: Designs per reward histogram.
+        histogram_every: Steps between reward histograms (0: none).
+        eval_episodes: Episodes of the final evaluation.
+    """
+
+    name: str
+    n_envs: int = 8
+    n_steps: int = 256
+    batch_size: int = 256
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    lr_decay: bool = False
+    clip_range: float = 0.2
+    clip_decay: bool = False
+    clip_range_vf: float | None = None
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    max_grad_norm: float = 0.5
+    adam_betas: tuple[float, float] = (0.9, 0.999)
+    adam_eps: float = 1e-5
+    net_arch: tuple[int, ...] = (128, 128, 128)
+    log_std_init: float = 0.0
+    clip_obs: float = 5.0
+    norm_reward: bool = False
+    n_components: int = 8
+    init: str = "uniform"
+    design_optim: AdamConfig = field(default_factory=AdamConfig)
+    schedule: Schedule = field(default_factory=Schedule)
+    prune_designs: int = 100
+    histogram_designs: int = 100
+    histogram_every: int = 0
+    eval_episodes: int = EVAL_EPISODES
+
+    @property
+    def rollout_size(self) -> int:
+        """Steps per PPO iteration: ``n_envs * n_steps``."""
+        return self.n_envs * self.n_steps
+
+    def validate(self) -> None:
+        """Raise ValueError on a negative, zero or inconsistent setting."""
+        positive = {
+            "n_envs": self.n_envs,
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "n_epochs": self.n_epochs,
+            "learning_rate": self.learning_rate,
+            "clip_range": self.clip_range,
+            "n_components": self.n_components,
+            "prune_designs": self.prune_designs,
+            "histogram_designs": self.histogram_designs,
+            "eval_episodes": self.eval_episodes,
+        }
+        for key, value in positive.items():
+            if not value > 0:
+                raise ValueError(f"{key}={value} must be positive")
+        for key in ("ent_coef", "vf_coef", "max_grad_norm", "histogram_every"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"{key}={getattr(self, key)} must be >= 0")
+        if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
+            raise ValueError(f"gamma={self.gamma} must be in (0, 1] and gae_lambda in [0, 1]")
+        if self.batch_size > self.rollout_size:
+            raise ValueError(
+                f"batch_size={self.batch_size} is larger than a rollout "
+                f"(n_envs x n_steps = {self.rollout_size})"
+            )
+        if self.init not in ("uniform", "default"):
+            raise ValueError(f"init={self.init!r} must be 'uniform' or 'default'")
+        if self.design_optim.lr <= 0:
+            raise ValueError(f"design_optim.lr={self.design_optim.lr} must be positive")
+
+    def replace(self, **changes: Any) -> Preset:
+        """A copy with some fields changed (``schedule`` and ``design_optim`` take dicts too)."""
+        for key, cls in (("schedule", Schedule), ("design_optim", AdamConfig)):
+            if isinstance(changes.get(key), dict):
+                changes[key] = dataclasses.replace(getattr(self, key), **changes[key])
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(
+                f"unknown setting(s) {sorted(unknown)}; valid: "
+                f"{[f.name for f in dataclasses.fields(self)]}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    def ppo_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``stable_baselines3.PPO`` (policy ``"MlpPolicy"``)."""
+        lr: Any = _linear(self.learning_rate) if self.lr_decay else self.learning_rate
+        clip: Any = _linear(self.clip_range) if self.clip_decay else self.clip_range
+        clip_vf: Any = self.clip_range_vf
+        if clip_vf is not None and self.clip_decay:
+            clip_vf = _linear(clip_vf)
+        arch = list(self.net_arch)
+        return {
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "n_epochs": self.n_epochs,
+            "learning_rate": lr,
+            "clip_range": clip,
+            "clip_range_vf": clip_vf,
+            "ent_coef": self.ent_coef,
+            "vf_coef": self.vf_coef,
+            "gamma": self.gamma,
+            "gae_lambda": self.gae_lambda,
+            "max_grad_norm": self.max_grad_norm,
+            "normalize_advantage": True,
+            "policy_kwargs": {
+                "net_arch": {"pi": arch, "vf": arch},
+                "activation_fn": torch.nn.Tanh,
+                "log_std_init": self.log_std_init,
+                "ortho_init": True,  # the policy head starts small (gain 0.01), as the paper's
+                "optimizer_kwargs": {"betas": self.adam_betas, "eps": self.adam_eps},
+            },
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready copy of every setting."""
+        return dataclasses.asdict(self)
+
+
+class _linear:
+    """A picklable linear schedule from ``start`` to 0 over SB3's progress (1 -> 0)."""
+
+    def __init__(self, start: float) -> None:
+        self.start = start
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * progress_remaining
+
+    def __repr__(self) -> str:
+        return f"linear({self.start})"
+
+
+PRESETS: dict[str, Preset] = {
+    "paper": Preset(
+        name="paper",
+        n_envs=8,
+        n_steps=1024,
+        batch_size=512,
+        n_epochs=4,
+        learning_rate=1e-4,
+        lr_decay=True,
+        clip_range=0.2,
+        clip_decay=True,
+        clip_range_vf=0.2,
+        adam_betas=(0.95, 0.999),
+        adam_eps=1e-5,
+        design_optim=AdamConfig(lr=1e-3),
+        histogram_every=5_000_000,
+    ),
+    "default": Preset(
+        name="default",
+        design_optim=AdamConfig(lr=1e-2),
+        prune_designs=100,
+        histogram_designs=100,
+        histogram_every=250_000,
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called ``name``."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}")
+    return PRESETS[name]

@@ -1,0 +1,74 @@
+"""Presets and the schedule: one source of truth, validated before any training."""
+
+import pytest
+
+from codesign.presets import PRESETS, Schedule, get_preset
+
+
+def test_schedule_phases_at_the_right_steps():
+    s = Schedule(warmup=0.1, prune_at=(0.2, 0.3, 0.4), finetune=0.1)
+    total = 1000
+    assert [s.phase(t, total) for t in (0, 99, 100, 500, 899, 900, 1000)] == [
+        "warmup", "warmup", "design", "design", "design", "finetune", "finetune"
+    ]
+
+
+@pytest.mark.parametrize(
+    "schedule, words",
+    [
+        (Schedule(warmup=0.6, finetune=0.5), ["sum to less than 1"]),
+        (Schedule(prune_at=(0.3, 0.2)), ["increasing"]),
+        (Schedule(prune_at=(0.05,)), ["between"]),
+        (Schedule(warmup=-0.1), [">= 0"]),
+    ],
+)
+def test_bad_schedules_are_refused(schedule, words):
+    with pytest.raises(ValueError) as info:
+        schedule.validate(10**6, 2048)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_a_budget_too_small_for_the_schedule_says_how_much_is_needed():
+    with pytest.raises(ValueError, match="at least 20480 steps"):
+        Schedule().validate(10_000, 2048)
+    Schedule().validate(20_480, 2048)
+
+
+def test_presets_validate_and_the_paper_preset_has_the_reference_values():
+    for preset in PRESETS.values():
+        preset.validate()
+    paper = get_preset("paper")
+    assert (paper.n_envs, paper.n_steps, paper.batch_size, paper.n_epochs) == (8, 1024, 512, 4)
+    assert paper.learning_rate == 1e-4 and paper.lr_decay and paper.clip_decay
+    assert paper.adam_betas == (0.95, 0.999) and paper.design_optim.lr == 1e-3
+    kwargs = paper.ppo_kwargs()
+    assert kwargs["learning_rate"](1.0) == 1e-4 and kwargs["learning_rate"](0.5) == 5e-5
+    assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [128] * 3, "vf": [128] * 3}
+    with pytest.raises(ValueError, match="unknown preset"):
+        get_preset("fast")
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"n_envs": 0}, ["n_envs=0"]),
+        ({"learning_rate": -1.0}, ["learning_rate=-1.0"]),
+        ({"batch_size": 4096}, ["larger than a rollout"]),
+        ({"ent_coef": -0.1}, ["ent_coef"]),
+        ({"init": "zeros"}, ["init"]),
+    ],
+)
+def test_bad_settings_are_refused(changes, words):
+    with pytest.raises(ValueError) as info:
+        get_preset("default").replace(**changes).validate()
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_unknown_settings_list_the_valid_ones():
+    with pytest.raises(ValueError, match="unknown setting.*n_stepz.*valid"):
+        get_preset("default").replace(n_stepz=12)
+    changed = get_preset("default").replace(schedule={"warmup": 0.2}, design_optim={"lr": 0.1})
+    assert changed.schedule.warmup == 0.2 and changed.schedule.prune_at == (0.2, 0.3, 0.4)
+    assert changed.design_optim.lr == 0.1
