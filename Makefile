@@ -8,7 +8,12 @@ PIP := $(PY) -m pip
 TORCH ?= torch==2.13.0
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test bench clean
+# The demo: a short co-design run of the Hopper (a few minutes on 2 cores).
+DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
+DEMO_ARGS ?= --timesteps 150000 --seed 0 --prune-designs 10 --histogram-every 50000 \
+	--histogram-designs 20 --eval-episodes 20
+
+.PHONY: demo tour test bench clean
 
 $(VENV)/.installed: setup.py
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -18,6 +23,9 @@ $(VENV)/.installed: setup.py
 	touch $@
 
 demo: $(VENV)/.installed
+	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) $(DEMO_ARGS)
+
+tour: $(VENV)/.installed
 	$(PY) -m gym_morph.demo
 
 test: $(VENV)/.installed
@@ -25,6 +33,7 @@ test: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/env_throughput.py
+	$(PY) benchmarks/codesign_overhead.py
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

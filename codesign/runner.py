@@ -110,11 +110,13 @@ class _Checkpointer(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.next = (self.num_timesteps // self.every + 1) * self.every
+        self.iteration_start = self.num_timesteps
 
     def _on_step(self) -> bool:
         return True
 
     def _on_rollout_start(self) -> None:
+        self.iteration_start = self.num_timesteps
         if self.num_timesteps >= self.next:
             self.save()
             self.next = (self.num_timesteps // self.every + 1) * self.every
@@ -181,6 +183,7 @@ def train(
         if n_envs is not None:
             overrides["n_envs"] = n_envs
         settings = settings.replace(**overrides)
+    space = check_design_env(env_id)
     total_timesteps = int(total_timesteps)
     if total_timesteps <= 0:
         raise ValueError(f"total_timesteps={total_timesteps} must be positive")
@@ -193,7 +196,6 @@ def train(
     checkpoint_every = int(checkpoint_every or max(settings.rollout_size, total_timesteps // 10))
     if checkpoint_every <= 0:
         raise ValueError(f"checkpoint_every={checkpoint_every} must be positive")
-    space = check_design_env(env_id)
     if out is not None and not resume and os.path.exists(out):
         raise ValueError(
             f"run directory {out} already exists; choose another --out, or pass --resume "
@@ -271,7 +273,8 @@ def train(
             if checkpoint_dir is not None:
                 _save_checkpoint(checkpoint_dir, model, codesign, time.perf_counter() - start)
 
-        all_callbacks: list[BaseCallback] = [codesign, _Checkpointer(save, checkpoint_every)]
+        checkpointer = _Checkpointer(save, checkpoint_every)
+        all_callbacks: list[BaseCallback] = [codesign, checkpointer]
         all_callbacks += callbacks(codesign) if callbacks is not None else []
         remaining = total_timesteps - model.num_timesteps
         try:
@@ -282,7 +285,11 @@ def train(
                     reset_num_timesteps=not resume,
                 )
         except KeyboardInterrupt:
-            save()  # Ctrl-C: keep what was learnt, and say how to go on
+            # Ctrl-C: keep what was learnt. The policy and the distribution are those of the
+            # start of the interrupted rollout, whose steps are dropped with it; counting from
+            # there, a resumed run ends on the same total as an uninterrupted one.
+            model.num_timesteps = checkpointer.iteration_start
+            save()
             raise
         save()
         design = codesign.final_design()

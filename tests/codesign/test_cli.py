@@ -1,0 +1,123 @@
+"""The runner and the ``codesign`` command: files, bad input, interruption and resumption."""
+
+import json
+import os
+
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+
+import codesign
+from codesign import cli
+from codesign.runner import FINAL_KEYS, read_progress
+from tests.codesign.test_callback import TOTAL, TOY
+from tests.codesign.toy import ENV_ID
+
+HOPPER = ["--n-envs", "2", "--prune-designs", "2", "--histogram-every", "2048",
+          "--histogram-designs", "2", "--eval-episodes", "2"]
+
+
+@pytest.fixture(scope="module")
+def hopper_run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("cli") / "hop")
+    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--seed", "0",
+                     "--out", out, *HOPPER])
+    return code, out
+
+
+def test_cli_run_writes_every_file(hopper_run, capsys):
+    code, out = hopper_run
+    assert code == 0
+    files = set(os.listdir(out))
+    assert {"config.json", "progress.csv", "design_history.jsonl", "histograms.jsonl",
+            "final.json", "checkpoint"} <= files
+    assert any(f.startswith("events.out.tfevents") for f in files)
+    assert set(os.listdir(os.path.join(out, "checkpoint"))) == {
+        "model.zip", "vecnormalize.pkl", "state.json"}
+    with open(os.path.join(out, "final.json")) as f:
+        final = json.load(f)
+    assert tuple(final) == FINAL_KEYS
+    assert final["method"] == "codesign" and final["timesteps_train"] == 5120
+    assert set(final["design"]) == {"torso_length", "torso_radius", "thigh_length",
+                                    "thigh_radius", "leg_length", "leg_radius",
+                                    "foot_length", "foot_radius"}
+    with open(os.path.join(out, "config.json")) as f:
+        config = json.load(f)
+    assert config["seed"] == 0 and config["preset"]["n_envs"] == 2
+    assert {"mujoco", "stable_baselines3", "gymnasium"} <= set(config["versions"])
+    assert config["command"][:3] == ["codesign", "train", "MorphHopper-v0"]
+    rows = read_progress(out)
+    assert rows and "design/alive" in rows[-1]
+
+
+def test_cli_eval_re_evaluates_a_finished_run(hopper_run, capsys):
+    _, out = hopper_run
+    capsys.readouterr()
+    assert cli.main(["eval", out, "--episodes", "3"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["episodes"] == 3 and report["timesteps_eval"] > 0
+
+
+def test_existing_run_directory_is_refused_untouched(hopper_run, capsys):
+    _, out = hopper_run
+    before = {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
+    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--out", out, *HOPPER])
+    assert code == 2
+    assert "already exists" in capsys.readouterr().err
+    assert before == {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["NoSuchEnv-v0", "--timesteps", "1e4"], ["unknown env id", "MorphHopper-v0"]),
+        (["CartPole-v1", "--timesteps", "1e4"], ["no design API"]),
+        (["MorphHopper-v0", "--timesteps", "1000"], ["too small", "at least"]),
+        (["MorphHopper-v0", "--timesteps", "1e5", "--n-envs", "-2"], ["n_envs=-2"]),
+        (["MorphHopper-v0", "--timesteps", "1e5", "--prune-designs", "0"], ["prune_designs=0"]),
+    ],
+)
+def test_bad_input_is_refused_before_training(tmp_path, capsys, args, words):
+    out = str(tmp_path / "run")
+    assert cli.main(["train", *args, "--out", out]) == 2
+    err = capsys.readouterr().err
+    for word in words:
+        assert word in err
+    assert not os.path.exists(out)
+
+
+def test_bad_timesteps_are_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["train", "MorphHopper-v0", "--timesteps", "lots", "--out", "x"])
+    assert "--timesteps must be a number" in capsys.readouterr().err
+
+
+class Interrupt(BaseCallback):
+    """Raises KeyboardInterrupt (as Ctrl-C would) once training has passed ``at`` steps."""
+
+    def __init__(self, at):
+        super().__init__()
+        self.at = at
+
+    def _on_step(self):
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
+    out = str(tmp_path / "run")
+    with pytest.raises(KeyboardInterrupt):
+        codesign.train(ENV_ID, TOTAL, seed=0, out=out, checkpoint_every=4096,
+                       callbacks=lambda cd: [Interrupt(9000)], **TOY)
+    assert not os.path.exists(os.path.join(out, "final.json"))
+    with open(os.path.join(out, "checkpoint", "state.json")) as f:
+        assert json.load(f)["num_timesteps"] == 8960  # the start of the interrupted rollout
+    result = codesign.train(ENV_ID, TOTAL, out=out, resume=True)
+    assert result.timesteps_train == TOTAL
+    assert os.path.exists(os.path.join(out, "progress.0.csv"))
+    steps = [float(r["time/total_timesteps"]) for r in read_progress(out)]
+    assert steps == sorted(steps) and steps[-1] == TOTAL
+    with pytest.raises(ValueError, match="already finished"):
+        codesign.train(ENV_ID, TOTAL, out=out, resume=True)
+    with pytest.raises(ValueError, match="same env id and --timesteps"):
+        codesign.train(ENV_ID, TOTAL * 2, out=out, resume=True)
