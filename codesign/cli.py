@@ -92,12 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``codesign`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     # Imported here so that `codesign --help` answers at once.
-    import torch
-
     from codesign import runner
-
-    # The policy and value MLPs are small: one thread is faster than two fighting the envs.
-    torch.set_num_threads(1)
 
     if args.command == "eval":
         try:

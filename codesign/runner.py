@@ -135,6 +135,7 @@ def train(
     eval_envs: int = 4,
     callbacks: Callable[[CoDesignCallback], list[BaseCallback]] | None = None,
     command: list[str] | None = None,
+    torch_threads: int | None = 1,
     **overrides: Any,
 ) -> CoDesignResult:
     """Run co-design on ``env_id`` for ``total_timesteps`` training steps.
@@ -152,6 +153,9 @@ def train(
         eval_envs: Evaluation envs stepped in lockstep for pruning, histograms and the score.
         callbacks: Builds more SB3 callbacks (a progress bar, say) from the co-design callback.
         command: The command line to record in config.json.
+        torch_threads: Sets ``torch.set_num_threads`` for this process (None leaves it). The
+            networks are small: one thread is faster than several that fight the envs for the
+            cores.
         **overrides: Any :class:`Preset` field (``schedule={"warmup": 0.2}``, ``prune_designs=20``).
 
     Returns:
@@ -220,6 +224,8 @@ def train(
         "command": command if command is not None else sys.argv,
     }
 
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
     rng = np.random.default_rng(seed)
     distribution = DesignDistribution(
         space.dim, settings.n_components, rng=rng, init=settings.init

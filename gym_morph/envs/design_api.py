@@ -69,7 +69,6 @@ class DesignAPI:
         """
         self._pending = self.design_space.validate(design)
         self._sampler = None
-        self._design_info = {}
 
     def set_design_sampler(self, sampler: DesignSampler | None) -> None:
         """Draw a new design from ``sampler`` at every ``reset()``; ``None`` stops it.
@@ -85,13 +84,13 @@ class DesignAPI:
             raise TypeError(f"a design sampler must be callable as sampler(rng), got {sampler!r}")
         self._sampler = sampler
         self._pending = None
-        if sampler is None:
-            self._design_info = {}
 
     def _begin_episode(self, seed: int | None) -> None:
         """Seed the design generator if asked, then switch to the next design if it differs."""
         if seed is not None:
             self._design_rng = np.random.default_rng([seed, _DESIGN_STREAM])
+        if self._sampler is None:
+            self._design_info = {}  # facts describe sampled episodes only; this one is not
         design = self._next_design()
         if design is not None and design.tobytes() != self._design.tobytes():
             self._apply_design(design)

@@ -198,7 +198,11 @@ def test_sampler_facts_are_reported_and_set_design_removes_the_sampler():
     assert info["design_info"] == {"component": 3}
     assert env.step(env.action_space.sample())[4]["design_info"] == {"component": 3}
     u.set_design(space.high)
-    env.reset()
+    # the running episode was sampled and still says so; the next one is not
+    assert env.step(env.action_space.sample())[4]["design_info"] == {"component": 3}
+    _, info = env.reset()
+    np.testing.assert_array_equal(info["design"], space.high)
+    assert "design_info" not in info
     np.testing.assert_array_equal(env.reset()[1]["design"], space.high)
     with pytest.raises(TypeError, match="callable"):
         u.set_design_sampler("not a sampler")
