@@ -30,7 +30,12 @@ class ProgressBar(BaseCallback):
         self.bar: tqdm | None = None
 
     def _on_training_start(self) -> None:
-        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+        # PPO stops at the first whole rollout at or past the budget.
+        rollout = self.model.n_steps * self.model.n_envs
+        total = -(-self.total // rollout) * rollout
+        self.bar = tqdm(
+            total=total, initial=self.num_timesteps, unit="step", dynamic_ncols=True, mininterval=0.5
+        )
 
     def _on_step(self) -> bool:
         assert self.bar is not None
