@@ -254,6 +254,7 @@ def train(
             state = _read_json(os.path.join(checkpoint_dir, "state.json"))
             codesign.load_state_dict(state["callback"])
             model.num_timesteps = int(state["num_timesteps"])
+            torch.set_rng_state(torch.load(os.path.join(checkpoint_dir, "torch_rng.pt")))
         else:
             venv = DesignVecNormalize(
                 venv,
@@ -370,6 +371,7 @@ def _save_checkpoint(path: str, model: PPO, codesign: CoDesignCallback, wall_tim
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is not None:
         vec_normalize.save(os.path.join(tmp, "vecnormalize.pkl"))
+    torch.save(torch.get_rng_state(), os.path.join(tmp, "torch_rng.pt"))
     write_json_atomic(
         os.path.join(tmp, "state.json"),
         {

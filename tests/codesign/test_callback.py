@@ -86,3 +86,13 @@ def test_same_seed_same_result(toy_run, tmp_path):
     assert a == b
     history = read_jsonl(os.path.join(out, "design_history.jsonl"))
     assert history == read_jsonl(str(tmp_path / "again" / "design_history.jsonl"))
+
+
+def test_subproc_vec_env_reaches_every_env_and_learns(tmp_path):
+    small = {**TOY, "histogram_every": 0, "n_components": 2, "schedule": {"prune_at": (0.5,)}}
+    result = codesign.train(ENV_ID, 8192, seed=1, out=str(tmp_path / "sub"), vec="subproc", **small)
+    history = read_jsonl(str(tmp_path / "sub" / "design_history.jsonl"))
+    updates = [h for h in history if h["event"] == "update"]
+    assert len(updates) >= 20 and all(h["batch"] > 0 for h in updates)
+    assert [sum(h["alive"]) for h in history if h["event"] == "prune"] == [1]
+    assert result.timesteps_train == 8192

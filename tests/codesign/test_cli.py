@@ -32,7 +32,7 @@ def test_cli_run_writes_every_file(hopper_run, capsys):
             "final.json", "checkpoint"} <= files
     assert any(f.startswith("events.out.tfevents") for f in files)
     assert set(os.listdir(os.path.join(out, "checkpoint"))) == {
-        "model.zip", "vecnormalize.pkl", "state.json"}
+        "model.zip", "vecnormalize.pkl", "state.json", "torch_rng.pt"}
     with open(os.path.join(out, "final.json")) as f:
         final = json.load(f)
     assert tuple(final) == FINAL_KEYS
