@@ -256,15 +256,8 @@ def train(
             model.num_timesteps = int(state["num_timesteps"])
             torch.set_rng_state(torch.load(os.path.join(checkpoint_dir, "torch_rng.pt")))
         else:
-            venv = DesignVecNormalize(
-                venv,
-                design_dim=space.dim,
-                norm_obs=True,
-                norm_reward=settings.norm_reward,
-                clip_obs=settings.clip_obs,
-                gamma=settings.gamma,
-            )
-            model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **settings.ppo_kwargs())
+            model = build_ppo(venv, settings, space.dim, seed)
+            venv = model.get_env()
         if out is not None:
             # The run directory appears only once everything is built, so that a setup error
             # leaves nothing behind to refuse the next attempt.
@@ -300,15 +293,9 @@ def train(
             raise
         save()
         design = codesign.final_design()
-        runner = EpisodeRunner(make_eval, eval_envs)
-        try:
-            returns, lengths = runner.run(
-                [design] * settings.eval_episodes,
-                policy_actor(model, EVAL_DETERMINISTIC),
-                np.random.default_rng(seed + 2),
-            )
-        finally:
-            runner.close()
+        returns, lengths = evaluate_design(
+            model, env_id, design, settings.eval_episodes, eval_envs, seed + 2
+        )
         result = CoDesignResult(
             env_id=env_id,
             method="codesign",
@@ -329,6 +316,45 @@ def train(
         venv.close()
 
 
+def build_ppo(venv, settings: Preset, design_dim: int, seed: int) -> PPO:
+    """PPO with the preset's hyperparameters, on ``venv`` wrapped in design-aware normalization.
+
+    The one place where the policy architecture and the observation scaling are set up: the
+    co-design runner and the baselines' fixed-design trainer both build their models here.
+    """
+    venv = DesignVecNormalize(
+        venv,
+        design_dim=design_dim,
+        norm_obs=True,
+        norm_reward=settings.norm_reward,
+        clip_obs=settings.clip_obs,
+        gamma=settings.gamma,
+    )
+    return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **settings.ppo_kwargs())
+
+
+def evaluate_design(
+    model: PPO,
+    env_id: str,
+    design: np.ndarray,
+    episodes: int,
+    n_envs: int = 4,
+    seed: int = 0,
+    deterministic: bool = EVAL_DETERMINISTIC,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluation protocol: ``episodes`` episodes of ``design`` under ``model``'s policy.
+
+    Returns the undiscounted returns and the lengths of the episodes.
+    """
+    runner = EpisodeRunner(partial(make_env, env_id), n_envs)
+    try:
+        return runner.run(
+            [design] * episodes, policy_actor(model, deterministic), np.random.default_rng(seed)
+        )
+    finally:
+        runner.close()
+
+
 def evaluate(run_dir: str, episodes: int = 100, seed: int = 0, deterministic: bool = EVAL_DETERMINISTIC) -> dict[str, Any]:
     """Re-evaluate a finished run's final design and policy over ``episodes`` episodes."""
     final = _read_json(os.path.join(run_dir, "final.json"))
@@ -342,13 +368,9 @@ def evaluate(run_dir: str, episodes: int = 100, seed: int = 0, deterministic: bo
         model = PPO.load(os.path.join(checkpoint_dir, "model.zip"), env=venv, device="cpu")
         space = check_design_env(final["env_id"])
         design = space.validate(final["design"])
-        runner = EpisodeRunner(partial(make_env, final["env_id"]), 4)
-        try:
-            returns, lengths = runner.run(
-                [design] * episodes, policy_actor(model, deterministic), np.random.default_rng(seed)
-            )
-        finally:
-            runner.close()
+        returns, lengths = evaluate_design(
+            model, final["env_id"], design, episodes, seed=seed, deterministic=deterministic
+        )
     finally:
         venv.close()
     return {
