@@ -13,7 +13,9 @@ setup(
     long_description_content_type="text/markdown",
     license="MIT",
     python_requires=">=3.11",
-    packages=find_packages(include=["gym_morph", "gym_morph.*", "codesign", "codesign.*"]),
+    packages=find_packages(
+        include=["gym_morph", "gym_morph.*", "codesign", "codesign.*", "baselines", "baselines.*"]
+    ),
     package_data={"gym_morph": ["assets/*.xml"]},
     install_requires=[
         "gymnasium[mujoco]>=1.4,<2",
@@ -23,9 +25,15 @@ setup(
         "tqdm>=4.60",
         "stable-baselines3>=2.9,<3",
         "tensorboard>=2.10",
+        "scikit-optimize>=0.10.2",
+        "matplotlib>=3.7",
     ],
-    entry_points={"console_scripts": ["codesign = codesign.cli:main"]},
+    entry_points={
+        "console_scripts": ["codesign = codesign.cli:main", "baselines = baselines.cli:main"]
+    },
     extras_require={
-        "dev": ["pytest>=8"],
+        "ray": ["ray[default]>=2.9"],
+        # The tests run a real local Ray instance, so the test extra includes Ray.
+        "dev": ["pytest>=8", "ray[default]>=2.9"],
     },
 )

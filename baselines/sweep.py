@@ -1,0 +1,355 @@
+"""The paper's three baselines as sweeps of fixed-design trials (section "Baselines").
+
+- ``default``: PPO on the default design for the whole budget T;
+- ``random``: designs uniform within the bounds, one policy each, a total budget of 3 T by
+  default (the paper's allowance) split into trials of ``design_timesteps`` (default T / 10);
+  the best design-policy pair is reported;
+- ``bayesopt``: scikit-optimize's ask/tell optimizer with a GP surrogate over the normalized
+  design space; each evaluation trains a policy on the proposed design (``design_timesteps``,
+  default T / 10, so about 10 designs in T as in the paper) and returns its mean evaluation
+  return. With several workers it asks for a batch of points.
+
+A sweep directory::
+
+    sweep.json                 the settings
+    trials/tNNN/               each trial: config.json, progress.csv, final.json (or failed.json)
+    trials.csv                 one row per trial: id, status, return, design
+    bayesopt.json              (bayesopt) every evaluated point and value, after each evaluation
+    final.json                 the best trial's design and return; steps summed over all trials
+
+Running the same sweep again skips the trials that finished (their final.json is kept).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from baselines.executors import LocalExecutor, TrialFn
+from codesign.envs import check_design_env
+from codesign.runner import FINAL_KEYS, write_json_atomic
+from gym_morph import DesignSpace
+
+#: The paper gives random sampling three times the method's budget.
+RANDOM_BUDGET_FACTOR = 3
+#: Default budget of one trial of random search and Bayesian optimization, as a fraction of T.
+DESIGN_FRACTION = 0.1
+
+
+def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
+    """A real trial: PPO on ``spec["design"]`` (the fixed-design trainer)."""
+    from baselines.trainer import train_fixed_design
+
+    return train_fixed_design(
+        spec["env_id"],
+        spec["design"],
+        spec["timesteps"],
+        seed=spec["seed"],
+        out=spec["out"],
+        preset=spec["preset"],
+        method=spec["method"],
+        extra={"trial": spec["trial"], "u": spec["u"]},
+        **spec.get("overrides", {}),
+    )
+
+
+class Sweep:
+    """The trials of one baseline run, in a directory that survives being killed.
+
+    Args:
+        out: The sweep directory.
+        settings: Written to ``sweep.json``; a later run of the same sweep must match it.
+        trial_fn: Runs one trial spec (top-level, picklable).
+        executor: Where trials run.
+        progress: Show a progress bar over trials.
+    """
+
+    def __init__(
+        self,
+        out: str,
+        settings: dict[str, Any],
+        trial_fn: TrialFn = ppo_trial,
+        executor: Any = None,
+        progress: bool = False,
+    ) -> None:
+        self.out = out
+        self.trial_fn = trial_fn
+        self.executor = executor if executor is not None else LocalExecutor(1)
+        self.progress = progress
+        path = os.path.join(out, "sweep.json")
+        if os.path.exists(path):
+            with open(path, encoding="utf-8") as f:
+                saved = json.load(f)
+            if saved != json.loads(json.dumps(settings)):
+                changed = sorted(k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k))
+                raise ValueError(
+                    f"{out} holds a different sweep (settings differ in {changed}); choose "
+                    "another --out, or repeat the original command to resume it"
+                )
+        else:
+            os.makedirs(os.path.join(out, "trials"), exist_ok=True)
+            write_json_atomic(path, settings)
+        self.settings = settings
+        self.records: dict[str, dict[str, Any]] = {}
+        self.failures: dict[str, dict[str, Any]] = {}
+
+    def trial_dir(self, trial: str) -> str:
+        """Directory of trial ``trial``."""
+        return os.path.join(self.out, "trials", trial)
+
+    def finished(self, trial: str) -> dict[str, Any] | None:
+        """The record of a trial that finished in an earlier or this run, else None."""
+        path = os.path.join(self.trial_dir(trial), "final.json")
+        if not os.path.exists(path):
+            return None
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+
+    def run(self, specs: list[dict[str, Any]], bar: tqdm | None = None) -> list[dict[str, Any]]:
+        """Run the specs that have not finished; return one outcome per spec, in order."""
+        outcomes: dict[str, dict[str, Any]] = {}
+        todo = []
+        for spec in specs:
+            record = self.finished(spec["trial"])
+            if record is not None:
+                outcomes[spec["trial"]] = {"status": "ok", "record": record}
+                self.records[spec["trial"]] = record
+                if bar is not None:
+                    bar.update(1)
+            else:
+                todo.append(spec)
+        for spec, outcome in self.executor.map(self.trial_fn, todo):
+            trial = spec["trial"]
+            directory = self.trial_dir(trial)
+            os.makedirs(directory, exist_ok=True)
+            failed_path = os.path.join(directory, "failed.json")
+            if outcome["status"] == "ok":
+                write_json_atomic(os.path.join(directory, "final.json"), outcome["record"])
+                if os.path.exists(failed_path):
+                    os.remove(failed_path)
+                self.records[trial] = outcome["record"]
+            else:
+                write_json_atomic(failed_path, {"spec": spec, **outcome})
+                self.failures[trial] = outcome
+            outcomes[trial] = outcome
+            if bar is not None:
+                bar.update(1)
+                best = self.best()
+                if best is not None:
+                    bar.set_postfix(best=f"{best['return_mean']:.1f}", failed=len(self.failures))
+        return [outcomes[spec["trial"]] for spec in specs]
+
+    def best(self) -> dict[str, Any] | None:
+        """The successful trial with the highest mean return."""
+        if not self.records:
+            return None
+        return max(self.records.values(), key=lambda r: r["return_mean"])
+
+    def finish(self, method: str, seed: int) -> dict[str, Any]:
+        """Write ``trials.csv`` and the sweep's ``final.json``; return the latter."""
+        rows = []
+        for trial in sorted(set(self.records) | set(self.failures)):
+            record = self.records.get(trial)
+            rows.append(
+                {
+                    "trial": trial,
+                    "status": "ok" if record else "failed",
+                    "return_mean": record["return_mean"] if record else "",
+                    "return_std": record["return_std"] if record else "",
+                    "design": json.dumps(record["design"]) if record else "",
+                    "error": "" if record else self.failures[trial]["error"],
+                }
+            )
+        with open(os.path.join(self.out, "trials.csv"), "w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["trial"])
+            writer.writeheader()
+            writer.writerows(rows)
+        best = self.best()
+        if best is None:
+            raise RuntimeError(
+                f"every trial of {self.out} failed; see the failed.json files in its trials/"
+            )
+        records = list(self.records.values())
+        final = {key: best[key] for key in FINAL_KEYS}
+        final.update(
+            method=method,
+            seed=seed,
+            # The sweep's cost, for honest budget comparisons: every trial's steps.
+            timesteps_train=int(sum(r["timesteps_train"] for r in records)),
+            timesteps_eval=int(sum(r["timesteps_eval"] for r in records)),
+            wall_time_s=float(sum(r["wall_time_s"] for r in records)),
+        )
+        final["best_trial"] = best.get("trial")
+        final["trials"] = len(records)
+        final["failed_trials"] = len(self.failures)
+        write_json_atomic(os.path.join(self.out, "final.json"), final)
+        return final
+
+    def close(self) -> None:
+        """Release the executor."""
+        self.executor.close()
+
+
+def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides):
+    u = None if design_u is None else [float(v) for v in design_u]
+    design = None if u is None else space.as_dict(space.denormalize(np.clip(u, -1.0, 1.0)))
+    return {
+        "env_id": env_id,
+        "trial": trial,
+        "u": u,
+        "design": design,
+        "timesteps": int(timesteps),
+        "seed": int(seed),
+        "preset": preset,
+        "method": method,
+        "out": os.path.join(out, "trials", trial),
+        "overrides": overrides,
+    }
+
+
+def _budgets(timesteps: int, design_timesteps: int | None, total: int | None, factor: int) -> tuple[int, int]:
+    design_timesteps = int(design_timesteps or max(1, int(timesteps * DESIGN_FRACTION)))
+    total = int(total or factor * timesteps)
+    if design_timesteps <= 0 or total <= 0:
+        raise ValueError("budgets must be positive")
+    if total < design_timesteps:
+        raise ValueError(
+            f"the total budget {total} is smaller than one trial ({design_timesteps} steps)"
+        )
+    return design_timesteps, total
+
+
+def run_baseline(
+    method: str,
+    env_id: str,
+    timesteps: int,
+    seed: int = 0,
+    out: str = "runs/baseline",
+    design_timesteps: int | None = None,
+    total_timesteps: int | None = None,
+    preset: str = "default",
+    executor: Any = None,
+    workers: int = 1,
+    trial_fn: TrialFn = ppo_trial,
+    space: DesignSpace | None = None,
+    n_initial_points: int = 3,
+    progress: bool = False,
+    **overrides: Any,
+) -> dict[str, Any]:
+    """Run one baseline; return its ``final.json`` record.
+
+    Args:
+        method: ``"default"``, ``"random"`` or ``"bayesopt"``.
+        env_id: An env with the gym_morph design API.
+        timesteps: T, the co-design budget the baseline is compared with.
+        seed: Seeds the design draws, the optimizer and every trial.
+        out: The sweep directory (resumed if it holds the same sweep).
+        design_timesteps: Budget of one trial (``random``, ``bayesopt``; default T / 10).
+        total_timesteps: Budget of the whole sweep (default: 3 T for ``random``, T for
+            ``bayesopt``; ``default`` always uses T in one trial).
+        preset: The PPO preset (the method's).
+        executor: A :mod:`baselines.executors` executor; default local processes.
+        workers: Trials at once (also the size of Bayesian optimization's batches).
+        trial_fn: Runs one trial (tests pass cheap synthetic objectives here).
+        space: The design space (default: read from ``env_id``).
+        n_initial_points: Random points before the GP proposes (``bayesopt``).
+        progress: Show a progress bar over trials.
+        **overrides: Preset fields for every trial.
+    """
+    if method not in ("default", "random", "bayesopt"):
+        raise ValueError(f"method={method!r} must be 'default', 'random' or 'bayesopt'")
+    if timesteps <= 0:
+        raise ValueError(f"timesteps={timesteps} must be positive")
+    if workers < 1:
+        raise ValueError(f"workers={workers} must be >= 1")
+    space = space if space is not None else check_design_env(env_id)
+    if method == "default":
+        design_timesteps, total = int(timesteps), int(timesteps)
+    else:
+        factor = RANDOM_BUDGET_FACTOR if method == "random" else 1
+        design_timesteps, total = _budgets(timesteps, design_timesteps, total_timesteps, factor)
+    n_trials = total // design_timesteps
+    settings = {
+        "method": method,
+        "env_id": env_id,
+        "timesteps": int(timesteps),
+        "seed": int(seed),
+        "design_timesteps": design_timesteps,
+        "total_timesteps": total,
+        "trials": n_trials,
+        "preset": preset,
+        "overrides": overrides,
+        "n_initial_points": n_initial_points if method == "bayesopt" else None,
+    }
+    sweep = Sweep(out, settings, trial_fn, executor or LocalExecutor(workers), progress)
+    bar = tqdm(total=n_trials, unit="trial", desc=method, disable=not progress)
+    spec = lambda trial, u, i: _spec(  # noqa: E731
+        env_id, trial, u, space, design_timesteps, seed * 1000 + i, preset, method, out, overrides
+    )
+    try:
+        if method == "default":
+            sweep.run([spec("t000", None, 0)], bar)
+        elif method == "random":
+            rng = np.random.default_rng(seed)
+            us = rng.uniform(-1.0, 1.0, size=(n_trials, space.dim))
+            sweep.run([spec(f"t{i:03d}", us[i], i) for i in range(n_trials)], bar)
+        else:
+            _bayesopt(sweep, space, n_trials, workers, seed, n_initial_points, spec, bar)
+        return sweep.finish(method, seed)
+    finally:
+        bar.close()
+        sweep.close()
+
+
+def _bayesopt(
+    sweep: Sweep,
+    space: DesignSpace,
+    n_trials: int,
+    workers: int,
+    seed: int,
+    n_initial_points: int,
+    spec: Callable[[str, Any, int], dict[str, Any]],
+    bar: tqdm,
+) -> None:
+    from skopt import Optimizer
+
+    # skopt minimizes: it is told -return. A failed evaluation is told the worst value seen so
+    # far (or 0), so that the optimizer moves away from it instead of asking for it again.
+    optimizer = Optimizer(
+        [(-1.0, 1.0)] * space.dim,
+        base_estimator="GP",
+        n_initial_points=min(n_initial_points, n_trials),
+        random_state=seed,
+    )
+    state_path = os.path.join(sweep.out, "bayesopt.json")
+    state: dict[str, list] = {"trials": [], "x": [], "y": [], "status": []}
+    done = 0
+    while done < n_trials:
+        k = min(workers, n_trials - done)
+        xs = optimizer.ask(n_points=k) if k > 1 else [optimizer.ask()]
+        specs = [spec(f"t{done + j:03d}", x, done + j) for j, x in enumerate(xs)]
+        # A trial that finished before a kill is reused only if it ran the point asked now
+        # (the same seed and the same told points make the optimizer ask the same points).
+        for s in specs:
+            record = sweep.finished(s["trial"])
+            if record is not None and not np.allclose(record.get("u") or [], s["u"]):
+                os.remove(os.path.join(sweep.trial_dir(s["trial"]), "final.json"))
+        outcomes = sweep.run(specs, bar)
+        ys = []
+        for s, outcome in zip(specs, outcomes):
+            ok = outcome["status"] == "ok"
+            worst = max(state["y"]) if state["y"] else 0.0
+            ys.append(-outcome["record"]["return_mean"] if ok else worst)
+            state["trials"].append(s["trial"])
+            state["x"].append(s["u"])
+            state["y"].append(ys[-1])
+            state["status"].append(outcome["status"])
+        optimizer.tell([list(x) for x in xs], ys)
+        write_json_atomic(state_path, state)
+        done += k
