@@ -22,6 +22,7 @@ setup(
         "mujoco>=4.0,<5",
         "numpy>=1.26",
         "imageio>=2.30",
+        "imageio-ffmpeg>=0.4",
         "tqdm>=4.60",
         "stable-baselines3>=2.9,<3",
         "tensorboard>=2.10",
@@ -34,6 +35,6 @@ setup(
     extras_require={
         "ray": ["ray[default]>=2.9"],
         # The tests run a real local Ray instance, so the test extra includes Ray.
-        "dev": ["pytest>=8", "ray[default]>=2.9"],
+        "dev": ["pytest>=8", "nbmake>=1.5", "ray[default]>=2.9"],
     },
 )

@@ -5,6 +5,7 @@
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--n-envs 8]
                    [--vec dummy|subproc] [--preset default|paper] [--resume]
     codesign eval RUN_DIR --episodes 100
+    codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
 """
 
 from __future__ import annotations
@@ -86,6 +87,13 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--histogram-designs", type=int, default=None, help="designs per histogram (100)")
     t.add_argument("--eval-episodes", type=int, default=None, help="episodes of the final evaluation (100)")
     t.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
+    r = sub.add_parser("render", help="render the final design's gait: video and filmstrip")
+    r.add_argument("run_dir")
+    r.add_argument("--video", default=None, help="MP4 to write (tracking camera)")
+    r.add_argument("--filmstrip", default=None, help="PNG to write: frames at fixed intervals, overlaid")
+    r.add_argument("--frames", type=int, default=8, help="frames in the filmstrip")
+    r.add_argument("--max-steps", type=int, default=1000)
+    r.add_argument("--seed", type=int, default=0)
     e = sub.add_parser("eval", help="re-evaluate a finished run")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=100)
@@ -98,6 +106,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     # Imported here so that `codesign --help` answers at once.
     from codesign import runner
+
+    if args.command == "render":
+        from codesign.render import render_gait
+
+        try:
+            report = render_gait(
+                args.run_dir,
+                video=args.video,
+                filmstrip_path=args.filmstrip,
+                n_frames=args.frames,
+                max_steps=args.max_steps,
+                seed=args.seed,
+            )
+        except (ValueError, FileNotFoundError) as err:
+            print(f"codesign render: error: {err}", file=sys.stderr)
+            return 2
+        print(
+            f"{report['steps']} steps, return {report['return']:.1f}"
+            + "".join(f"\n{k}: {report[k]}" for k in ("video", "filmstrip") if report[k])
+        )
+        return 0
 
     if args.command == "eval":
         try:
