@@ -34,3 +34,23 @@ def test_render_writes_a_video_and_a_filmstrip(hopper_run, tmp_path, capsys):  #
     assert image.shape[1] > image.shape[0] and image.std() > 10
     assert "steps, return" in capsys.readouterr().out
     assert cli.main(["render", out]) == 2  # nothing asked
+
+
+def test_filmstrip_on_the_incline_shows_the_robot_moving():
+    import gymnasium as gym
+
+    from codesign.render import filmstrip
+
+    env = gym.make("MorphAnt-Incline-v0", reset_noise_scale=0.0)
+    env.reset(seed=0)
+    u = env.unwrapped
+    states = []
+    for k in range(40):
+        # carry the robot up the slope by hand: the strip must follow it
+        qpos = u.init_qpos.copy()
+        qpos[0] = 0.1 * k
+        qpos[2] += qpos[0] * np.tan(np.radians(5))
+        states.append((qpos, np.zeros(u.model.nv)))
+    image = filmstrip(env, states, n_frames=4, width=480, height=200)
+    assert image.shape == (200, 480, 3) and image.std() > 10
+    env.close()
