@@ -28,9 +28,13 @@ def _parser() -> argparse.ArgumentParser:
     ):
         p = sub.add_parser(method, help=text)
         p.add_argument("env_id")
-        p.add_argument("--timesteps", type=_timesteps, required=True, help="T, the co-design budget")
+        p.add_argument(
+            "--timesteps", type=_timesteps, required=True, help="T, the co-design budget"
+        )
         p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--out", required=True, help="sweep directory (resumed if it holds this sweep)")
+        p.add_argument(
+            "--out", required=True, help="sweep directory (resumed if it holds this sweep)"
+        )
         p.add_argument("--workers", type=int, default=1, help="trials at once")
         p.add_argument("--executor", choices=["local", "ray"], default="local")
         p.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
@@ -38,10 +42,18 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--n-envs", type=int, default=None)
         p.add_argument("--eval-episodes", type=int, default=None)
         if method != "default":
-            p.add_argument("--design-timesteps", type=_timesteps, default=None,
-                           help="steps of one trial (default T/10)")
-            p.add_argument("--total-timesteps", type=_timesteps, default=None,
-                           help="steps of the sweep (default 3 T for random, T for bayesopt)")
+            p.add_argument(
+                "--design-timesteps",
+                type=_timesteps,
+                default=None,
+                help="steps of one trial (default T/10)",
+            )
+            p.add_argument(
+                "--total-timesteps",
+                type=_timesteps,
+                default=None,
+                help="steps of the sweep (default 3 T for random, T for bayesopt)",
+            )
     c = sub.add_parser("compare", help="table and plot of finished runs")
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--plot", default=None, help="write the Fig. 3-like plot to this PNG")
@@ -68,7 +80,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from baselines.executors import make_executor
     from baselines.sweep import run_baseline
 
-    overrides = {k: v for k, v in (("n_envs", args.n_envs), ("eval_episodes", args.eval_episodes)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("n_envs", args.n_envs), ("eval_episodes", args.eval_episodes))
+        if v is not None
+    }
     try:
         executor = make_executor(args.executor, args.workers, args.address)
         final = run_baseline(

@@ -69,7 +69,9 @@ def plot(runs: list[dict[str, Any]], path: str | None = None):
         methods = sorted({r["method"] for r in by_env[env]}, key=_order)
         for i, method in enumerate(methods):
             rs = sorted((r for r in by_env[env] if r["method"] == method), key=lambda r: r["seed"])
-            offsets = [0.0] if len(rs) == 1 else [(j / (len(rs) - 1) - 0.5) * 0.3 for j in range(len(rs))]
+            offsets = (
+                [0.0] if len(rs) == 1 else [(j / (len(rs) - 1) - 0.5) * 0.3 for j in range(len(rs))]
+            )
             ax.errorbar(
                 [i + o for o in offsets],
                 [r["return_mean"] for r in rs],

@@ -42,7 +42,9 @@ class LocalExecutor:
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
-    def map(self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]) -> Iterator[tuple[dict, dict]]:
+    def map(
+        self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]
+    ) -> Iterator[tuple[dict, dict]]:
         """Run every spec; yield ``(spec, outcome)`` in the order they finish."""
         if not specs:
             return
@@ -72,7 +74,9 @@ class RayExecutor:
         cpus_per_trial: CPUs Ray reserves for each trial.
     """
 
-    def __init__(self, address: str | None = None, num_cpus: int | None = None, cpus_per_trial: float = 1) -> None:
+    def __init__(
+        self, address: str | None = None, num_cpus: int | None = None, cpus_per_trial: float = 1
+    ) -> None:
         try:
             import ray
         except ImportError:
@@ -90,7 +94,9 @@ class RayExecutor:
             self._started = True
         self._remote = ray.remote(num_cpus=cpus_per_trial)(run_trial)
 
-    def map(self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]) -> Iterator[tuple[dict, dict]]:
+    def map(
+        self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]
+    ) -> Iterator[tuple[dict, dict]]:
         """Run every spec as a Ray task; yield ``(spec, outcome)`` in the order they finish."""
         ray = self._ray
         pending = {self._remote.remote(trial_fn, spec): spec for spec in specs}

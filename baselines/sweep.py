@@ -87,7 +87,9 @@ class Sweep:
             with open(path, encoding="utf-8") as f:
                 saved = json.load(f)
             if saved != json.loads(json.dumps(settings)):
-                changed = sorted(k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k))
+                changed = sorted(
+                    k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k)
+                )
                 raise ValueError(
                     f"{out} holds a different sweep (settings differ in {changed}); choose "
                     "another --out, or repeat the original command to resume it"
@@ -213,7 +215,9 @@ def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, 
     }
 
 
-def _budgets(timesteps: int, design_timesteps: int | None, total: int | None, factor: int) -> tuple[int, int]:
+def _budgets(
+    timesteps: int, design_timesteps: int | None, total: int | None, factor: int
+) -> tuple[int, int]:
     design_timesteps = int(design_timesteps or max(1, int(timesteps * DESIGN_FRACTION)))
     total = int(total or factor * timesteps)
     if design_timesteps <= 0 or total <= 0:

@@ -88,7 +88,9 @@ def train_fixed_design(
             )
             model.set_logger(configure(out, ["csv"]))
         model.learn(int(total_timesteps))
-        returns, lengths = evaluate_design(model, env_id, x, settings.eval_episodes, eval_envs, seed + 2)
+        returns, lengths = evaluate_design(
+            model, env_id, x, settings.eval_episodes, eval_envs, seed + 2
+        )
     finally:
         venv.close()
     record: dict[str, Any] = {

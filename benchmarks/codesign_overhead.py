@@ -33,8 +33,12 @@ def build(env_id: str, preset, seed: int) -> PPO:
     space = check_design_env(env_id)
     venv = make_vec_env(env_id, preset.n_envs, seed=seed)
     venv = DesignVecNormalize(
-        venv, design_dim=space.dim, norm_obs=True, norm_reward=preset.norm_reward,
-        clip_obs=preset.clip_obs, gamma=preset.gamma,
+        venv,
+        design_dim=space.dim,
+        norm_obs=True,
+        norm_reward=preset.norm_reward,
+        clip_obs=preset.clip_obs,
+        gamma=preset.gamma,
     )
     return PPO("MlpPolicy", venv, seed=seed, device="cpu", **preset.ppo_kwargs())
 

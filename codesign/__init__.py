@@ -11,7 +11,14 @@ Reinforcement Learning* (ICRA 2019), as a Stable-Baselines3 PPO callback::
 from codesign.callback import CoDesignCallback
 from codesign.distribution import Adam, AdamConfig, DesignDistribution
 from codesign.evaluation import EpisodeRunner, MixtureSampler
-from codesign.presets import EVAL_DETERMINISTIC, EVAL_EPISODES, PRESETS, Preset, Schedule, get_preset
+from codesign.presets import (
+    EVAL_DETERMINISTIC,
+    EVAL_EPISODES,
+    PRESETS,
+    Preset,
+    Schedule,
+    get_preset,
+)
 from codesign.runner import CoDesignResult, evaluate, read_progress, train
 
 __all__ = [

@@ -71,7 +71,8 @@ class CoDesignCallback(BaseCallback):
         super().__init__(verbose)
         if distribution.dim != design_space.dim:
             raise ValueError(
-                f"distribution has {distribution.dim} dimensions, the design space {design_space.dim}"
+                f"the distribution has {distribution.dim} dimensions, "
+                f"the design space {design_space.dim}"
             )
         self.distribution = distribution
         self.design_space = design_space
@@ -127,7 +128,9 @@ class CoDesignCallback(BaseCallback):
             episode, facts = info.get("episode"), info.get("design_info")
             if episode is None or facts is None or "component" not in facts:
                 continue  # fine-tuning episodes, or an env without a sampler
-            self._episodes.append((np.asarray(facts["u"]), int(facts["component"]), float(episode["r"])))
+            self._episodes.append(
+                (np.asarray(facts["u"]), int(facts["component"]), float(episode["r"]))
+            )
         return True
 
     def _on_rollout_start(self) -> None:
@@ -191,7 +194,9 @@ class CoDesignCallback(BaseCallback):
         dist = self.distribution
         scores = np.full(dist.n_components, -np.inf)
         for k in np.flatnonzero(dist.alive):
-            us = dist.means[k] + dist.stds[k] * self.rng.standard_normal((self.prune_designs, dist.dim))
+            us = dist.means[k] + dist.stds[k] * self.rng.standard_normal(
+                (self.prune_designs, dist.dim)
+            )
             designs = self.design_space.denormalize(np.clip(us, -1.0, 1.0))
             returns, _ = self._run(designs, deterministic=False)
             scores[k] = float(np.mean(returns))
@@ -229,7 +234,9 @@ class CoDesignCallback(BaseCallback):
     def _run(self, designs: np.ndarray, deterministic: bool) -> tuple[np.ndarray, np.ndarray]:
         if self._runner is None:
             self._runner = EpisodeRunner(self.make_eval_env, self.eval_envs)
-        returns, lengths = self._runner.run(list(designs), policy_actor(self.model, deterministic), self.rng)
+        returns, lengths = self._runner.run(
+            list(designs), policy_actor(self.model, deterministic), self.rng
+        )
         self.eval_timesteps += int(lengths.sum())
         return returns, lengths
 

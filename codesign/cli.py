@@ -35,7 +35,11 @@ class ProgressBar(BaseCallback):
         rollout = self.model.n_steps * self.model.n_envs
         total = -(-self.total // rollout) * rollout
         self.bar = tqdm(
-            total=total, initial=self.num_timesteps, unit="step", dynamic_ncols=True, mininterval=0.5
+            total=total,
+            initial=self.num_timesteps,
+            unit="step",
+            dynamic_ncols=True,
+            mininterval=0.5,
         )
 
     def _on_step(self) -> bool:
@@ -71,7 +75,9 @@ def _timesteps(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="codesign", description="Joint design and control optimization.")
+    parser = argparse.ArgumentParser(
+        prog="codesign", description="Joint design and control optimization."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="co-design a robot's body and its policy")
     t.add_argument("env_id", help="e.g. MorphHopper-v0")
@@ -82,15 +88,25 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--vec", choices=["dummy", "subproc"], default="dummy")
     t.add_argument("--preset", choices=sorted(PRESETS), default="default")
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
-    t.add_argument("--prune-designs", type=int, default=None, help="designs per component when pruning (100)")
-    t.add_argument("--histogram-every", type=int, default=None, help="steps between reward histograms")
-    t.add_argument("--histogram-designs", type=int, default=None, help="designs per histogram (100)")
-    t.add_argument("--eval-episodes", type=int, default=None, help="episodes of the final evaluation (100)")
+    t.add_argument(
+        "--prune-designs", type=int, default=None, help="designs per component when pruning (100)"
+    )
+    t.add_argument(
+        "--histogram-every", type=int, default=None, help="steps between reward histograms"
+    )
+    t.add_argument(
+        "--histogram-designs", type=int, default=None, help="designs per histogram (100)"
+    )
+    t.add_argument(
+        "--eval-episodes", type=int, default=None, help="episodes of the final evaluation (100)"
+    )
     t.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
     r = sub.add_parser("render", help="render the final design's gait: video and filmstrip")
     r.add_argument("run_dir")
     r.add_argument("--video", default=None, help="MP4 to write (tracking camera)")
-    r.add_argument("--filmstrip", default=None, help="PNG to write: frames at fixed intervals, overlaid")
+    r.add_argument(
+        "--filmstrip", default=None, help="PNG to write: frames at fixed intervals, overlaid"
+    )
     r.add_argument("--frames", type=int, default=8, help="frames in the filmstrip")
     r.add_argument("--max-steps", type=int, default=1000)
     r.add_argument("--seed", type=int, default=0)

@@ -106,7 +106,9 @@ class DesignDistribution:
         self._check_component(component)
         u = np.asarray(u, dtype=np.float64)
         z = (u - self.means[component]) * np.exp(-self.log_stds[component])
-        log_density = -0.5 * np.sum(z * z) - np.sum(self.log_stds[component]) - 0.5 * self.dim * _LOG_2PI
+        log_density = (
+            -0.5 * np.sum(z * z) - np.sum(self.log_stds[component]) - 0.5 * self.dim * _LOG_2PI
+        )
         return float(-math.log(self.n_alive) + log_density)
 
     def grad_log_prob(
@@ -193,7 +195,9 @@ class DesignDistribution:
         """
         scores = np.asarray(scores, dtype=np.float64)
         if scores.shape != (self.n_components,):
-            raise ValueError(f"need one score per component ({self.n_components}), got {scores.shape}")
+            raise ValueError(
+                f"need one score per component ({self.n_components}), got {scores.shape}"
+            )
         alive = np.flatnonzero(self.alive)
         if len(alive) <= 1:
             return np.array([], dtype=np.int64)

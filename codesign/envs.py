@@ -30,10 +30,14 @@ def check_design_env(env_id: str) -> DesignSpace:
         env = make_env(env_id)
     except gym.error.Error as err:
         morph = ", ".join(gym_morph.ENV_IDS)
-        raise ValueError(f"unknown env id {env_id!r} ({err}); the Morph envs are: {morph}") from None
+        raise ValueError(
+            f"unknown env id {env_id!r} ({err}); the Morph envs are: {morph}"
+        ) from None
     try:
         u = env.unwrapped
-        missing = [a for a in ("design_space", "set_design", "set_design_sampler") if not hasattr(u, a)]
+        missing = [
+            a for a in ("design_space", "set_design", "set_design_sampler") if not hasattr(u, a)
+        ]
         if missing:
             raise ValueError(
                 f"{env_id} has no design API (missing {missing}): co-design needs an env whose "

@@ -70,7 +70,9 @@ def plot_reward_histograms(run_dir: str, path: str | None = None, bins: int = 30
     ax.plot(steps, [float(np.mean(r)) for r in returns], "w.-", lw=1, label="mean")
     ax.set_xlabel("training steps")
     ax.set_ylabel("episode return")
-    ax.set_title(f"Reward histograms of designs drawn from the distribution ({len(returns[0])} each)")
+    ax.set_title(
+        f"Reward histograms of designs drawn from the distribution ({len(returns[0])} each)"
+    )
     ax.legend(loc="upper left", fontsize=8)
     fig.colorbar(image, ax=ax, label="fraction of designs")
     fig.tight_layout()
@@ -102,7 +104,9 @@ def plot_design_evolution(run_dir: str, path: str | None = None, names: list[str
     finetune = [h["timesteps"] for h in history if h["event"] == "finetune"]
     cols = 2 if len(names) > 1 else 1
     rows = -(-len(names) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 2.2 * rows), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(6.5 * cols, 2.2 * rows), squeeze=False, sharex=True
+    )
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, name in zip(axes.flat, names):
         i = all_names.index(name)
@@ -122,7 +126,7 @@ def plot_design_evolution(run_dir: str, path: str | None = None, names: list[str
         ax.axhline(space["low"][i], color="0.6", lw=0.6)
         ax.axhline(space["high"][i], color="0.6", lw=0.6)
         ax.set_ylabel(f"{name} (m)", fontsize=8)
-    for ax in axes.flat[len(names):]:
+    for ax in axes.flat[len(names) :]:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("training steps")
@@ -155,7 +159,11 @@ def plot_learning_curve(run_dir: str, path: str | None = None):
 def run_summary(run_dir: str) -> dict[str, Any]:
     """The run's ``final.json`` (if finished) with its id and budget, for a notebook's header."""
     config = _config(run_dir)
-    summary = {"env_id": config["env_id"], "seed": config["seed"], "total_timesteps": config["total_timesteps"]}
+    summary = {
+        "env_id": config["env_id"],
+        "seed": config["seed"],
+        "total_timesteps": config["total_timesteps"],
+    }
     final_path = os.path.join(run_dir, "final.json")
     if os.path.exists(final_path):
         with open(final_path, encoding="utf-8") as f:

@@ -30,7 +30,9 @@ def record_episode(
     space = check_design_env(env_id)
     design = space.validate(final["design"])
     checkpoint = os.path.join(run_dir, CHECKPOINT)
-    venv = DesignVecNormalize.load(os.path.join(checkpoint, "vecnormalize.pkl"), make_vec_env(env_id, 1))
+    venv = DesignVecNormalize.load(
+        os.path.join(checkpoint, "vecnormalize.pkl"), make_vec_env(env_id, 1)
+    )
     try:
         model = PPO.load(os.path.join(checkpoint, "model.zip"), env=venv, device="cpu")
         act = policy_actor(model, deterministic)
@@ -142,7 +144,9 @@ def render_gait(
             fps = int(round(1.0 / env.unwrapped.dt))
             iio.imwrite(video, np.stack(frames), fps=fps, codec="libx264", macro_block_size=8)
         if filmstrip_path is not None:
-            iio.imwrite(filmstrip_path, filmstrip(env, states, n_frames, width=2 * width, height=height))
+            iio.imwrite(
+                filmstrip_path, filmstrip(env, states, n_frames, width=2 * width, height=height)
+            )
     finally:
         env.close()
     return {

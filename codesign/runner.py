@@ -168,7 +168,9 @@ def train(
     start = time.perf_counter()
     if resume:
         if out is None or not os.path.exists(os.path.join(out, "config.json")):
-            raise ValueError(f"--resume needs an existing run directory with config.json; got {out!r}")
+            raise ValueError(
+                f"--resume needs an existing run directory with config.json; got {out!r}"
+            )
         config = _read_json(os.path.join(out, "config.json"))
         if config["env_id"] != env_id or int(config["total_timesteps"]) != int(total_timesteps):
             raise ValueError(
@@ -227,9 +229,7 @@ def train(
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
     rng = np.random.default_rng(seed)
-    distribution = DesignDistribution(
-        space.dim, settings.n_components, rng=rng, init=settings.init
-    )
+    distribution = DesignDistribution(space.dim, settings.n_components, rng=rng, init=settings.init)
     venv = make_vec_env(env_id, settings.n_envs, vec=vec, seed=seed)
     make_eval = partial(make_env, env_id)
     codesign = CoDesignCallback(
@@ -355,7 +355,9 @@ def evaluate_design(
         runner.close()
 
 
-def evaluate(run_dir: str, episodes: int = 100, seed: int = 0, deterministic: bool = EVAL_DETERMINISTIC) -> dict[str, Any]:
+def evaluate(
+    run_dir: str, episodes: int = 100, seed: int = 0, deterministic: bool = EVAL_DETERMINISTIC
+) -> dict[str, Any]:
     """Re-evaluate a finished run's final design and policy over ``episodes`` episodes."""
     final = _read_json(os.path.join(run_dir, "final.json"))
     checkpoint_dir = os.path.join(run_dir, CHECKPOINT)
@@ -449,7 +451,10 @@ def _read_json(path: str) -> Any:
 def _preset_fields(saved: dict[str, Any]) -> dict[str, Any]:
     fields = dict(saved)
     fields["schedule"] = {**fields["schedule"], "prune_at": tuple(fields["schedule"]["prune_at"])}
-    fields["design_optim"] = {**fields["design_optim"], "betas": tuple(fields["design_optim"]["betas"])}
+    fields["design_optim"] = {
+        **fields["design_optim"],
+        "betas": tuple(fields["design_optim"]["betas"]),
+    }
     for key in ("adam_betas", "net_arch"):
         fields[key] = tuple(fields[key])
     return fields

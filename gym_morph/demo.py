@@ -67,7 +67,9 @@ def main() -> None:
     print(f"{'env':<24} {'return (mean +- std)':>22} {'mean length':>12}  frame")
     for row in rows:
         mean, std = row["return"]
-        print(f"{row['env']:<24} {mean:>12.1f} +- {std:<7.1f} {row['length']:>12.0f}  {row['frame']}")
+        print(
+            f"{row['env']:<24} {mean:>12.1f} +- {std:<7.1f} {row['length']:>12.0f}  {row['frame']}"
+        )
 
 
 if __name__ == "__main__":

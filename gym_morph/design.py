@@ -164,8 +164,7 @@ class DesignSpace:
         outside = (array < self._lo_ok) | (array > self._hi_ok)  # type: ignore[attr-defined]
         if outside.any():
             msgs = [
-                f"{self.names[i]}={array[i]:.6g} is outside "
-                f"[{self.low[i]:.6g}, {self.high[i]:.6g}]"
+                f"{self.names[i]}={array[i]:.6g} is outside [{self.low[i]:.6g}, {self.high[i]:.6g}]"
                 for i in np.flatnonzero(outside)
             ]
             raise ValueError("; ".join(msgs) + " (design bounds of this space)")

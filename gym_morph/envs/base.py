@@ -24,6 +24,7 @@ from gym_morph.envs.design_api import DesignAPI
 from gym_morph.model import DesignWriter, apply_to_spec, make_spec
 from gym_morph.robots import Robot, get_robot
 
+
 class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
 

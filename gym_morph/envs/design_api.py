@@ -113,7 +113,8 @@ class DesignAPI:
         if self._design_info:
             # Fresh containers at every call: callers keep infos, and must not see them change.
             info["design_info"] = {
-                k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._design_info.items()
+                k: v.copy() if isinstance(v, np.ndarray) else v
+                for k, v in self._design_info.items()
             }
         return info
 

@@ -14,8 +14,9 @@ ENV = "Synthetic-v0"  # never made: the synthetic trials do not touch an env
 
 def synthetic(method, out, trial_fn=quadratic_trial, **kwargs):
     kwargs.setdefault("executor", LocalExecutor(2))
-    return run_baseline(method, ENV, 1000, seed=0, out=str(out), trial_fn=trial_fn,
-                        space=SPACE, **kwargs)
+    return run_baseline(
+        method, ENV, 1000, seed=0, out=str(out), trial_fn=trial_fn, space=SPACE, **kwargs
+    )
 
 
 def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
@@ -38,7 +39,9 @@ def test_batched_asks_with_several_workers(tmp_path):
 
 def test_a_failing_trial_is_recorded_and_the_sweep_finishes(tmp_path):
     out = tmp_path / "rnd"
-    final = synthetic("random", out, trial_fn=flaky_trial, design_timesteps=200, total_timesteps=1000)
+    final = synthetic(
+        "random", out, trial_fn=flaky_trial, design_timesteps=200, total_timesteps=1000
+    )
     assert final["trials"] == 4 and final["failed_trials"] == 1
     with open(out / "trials" / "t002" / "failed.json") as f:
         failed = json.load(f)
@@ -48,31 +51,50 @@ def test_a_failing_trial_is_recorded_and_the_sweep_finishes(tmp_path):
     rows = (out / "trials.csv").read_text().splitlines()
     assert len(rows) == 6 and any(r.startswith("t002,failed") for r in rows)
     # Bayesian optimization goes on past a failure too
-    bo = synthetic("bayesopt", tmp_path / "bo", trial_fn=flaky_trial, design_timesteps=200,
-                   executor=LocalExecutor(1))
+    bo = synthetic(
+        "bayesopt",
+        tmp_path / "bo",
+        trial_fn=flaky_trial,
+        design_timesteps=200,
+        executor=LocalExecutor(1),
+    )
     assert bo["trials"] == 4 and bo["failed_trials"] == 1
 
 
 def test_a_killed_sweep_resumes_without_redoing_finished_trials(tmp_path):
     out = tmp_path / "rnd"
-    first = synthetic("random", out, trial_fn=counting_trial, design_timesteps=200, total_timesteps=1000)
+    first = synthetic(
+        "random", out, trial_fn=counting_trial, design_timesteps=200, total_timesteps=1000
+    )
     # "kill": trial t003 never finished
     os.remove(out / "trials" / "t003" / "final.json")
-    second = synthetic("random", out, trial_fn=counting_trial, design_timesteps=200, total_timesteps=1000)
-    marks = {name: (out / "marks" / name).read_text().count("ran") for name in os.listdir(out / "marks")}
+    second = synthetic(
+        "random", out, trial_fn=counting_trial, design_timesteps=200, total_timesteps=1000
+    )
+    marks = {
+        name: (out / "marks" / name).read_text().count("ran") for name in os.listdir(out / "marks")
+    }
     assert marks == {"t000": 1, "t001": 1, "t002": 1, "t003": 2, "t004": 1}
     assert first == second
     with pytest.raises(ValueError, match="different sweep"):
-        synthetic("random", out, trial_fn=counting_trial, design_timesteps=100, total_timesteps=1000)
+        synthetic(
+            "random", out, trial_fn=counting_trial, design_timesteps=100, total_timesteps=1000
+        )
 
 
 def test_bayesopt_resumes_from_its_saved_points(tmp_path):
     out = tmp_path / "bo"
-    first = synthetic("bayesopt", out, trial_fn=counting_trial, design_timesteps=100, executor=LocalExecutor(1))
+    first = synthetic(
+        "bayesopt", out, trial_fn=counting_trial, design_timesteps=100, executor=LocalExecutor(1)
+    )
     for trial in ("t008", "t009"):
         os.remove(out / "trials" / trial / "final.json")
-    second = synthetic("bayesopt", out, trial_fn=counting_trial, design_timesteps=100, executor=LocalExecutor(1))
-    marks = {name: (out / "marks" / name).read_text().count("ran") for name in os.listdir(out / "marks")}
+    second = synthetic(
+        "bayesopt", out, trial_fn=counting_trial, design_timesteps=100, executor=LocalExecutor(1)
+    )
+    marks = {
+        name: (out / "marks" / name).read_text().count("ran") for name in os.listdir(out / "marks")
+    }
     assert marks["t000"] == 1 and marks["t008"] == 2 and marks["t009"] == 2
     assert first == second
 
@@ -81,8 +103,13 @@ def test_ray_executor_gives_the_records_of_the_local_one(tmp_path):
     local = synthetic("random", tmp_path / "local", design_timesteps=250, total_timesteps=1000)
     ray_executor = RayExecutor(num_cpus=2)
     try:
-        remote = synthetic("random", tmp_path / "ray", design_timesteps=250, total_timesteps=1000,
-                           executor=ray_executor)
+        remote = synthetic(
+            "random",
+            tmp_path / "ray",
+            design_timesteps=250,
+            total_timesteps=1000,
+            executor=ray_executor,
+        )
     finally:
         ray_executor.close()
     assert local == remote

@@ -17,8 +17,16 @@ SMALL = ["--n-envs", "2", "--eval-episodes", "2"]
 
 def test_fixed_design_trainer_uses_the_design_and_the_protocol(tmp_path):
     design = {"leg_length": 0.7, "foot_radius": 0.08}
-    record = train_fixed_design("MorphHopper-v0", design, 1024, seed=3, out=str(tmp_path / "t"),
-                                method="random", n_envs=2, eval_episodes=3)
+    record = train_fixed_design(
+        "MorphHopper-v0",
+        design,
+        1024,
+        seed=3,
+        out=str(tmp_path / "t"),
+        method="random",
+        n_envs=2,
+        eval_episodes=3,
+    )
     assert tuple(record)[: len(FINAL_KEYS)] == FINAL_KEYS
     assert record["method"] == "random" and record["seed"] == 3
     assert record["design"]["leg_length"] == 0.7 and record["design"]["foot_radius"] == 0.08
@@ -34,9 +42,30 @@ def baseline_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("baselines")
     default = str(root / "default")
     rnd = str(root / "random")
-    assert cli.main(["default", "MorphHopper-v0", "--timesteps", "1024", "--out", default, *SMALL]) == 0
-    assert cli.main(["random", "MorphHopper-v0", "--timesteps", "1024", "--design-timesteps", "1024",
-                     "--total-timesteps", "2048", "--workers", "2", "--out", rnd, *SMALL]) == 0
+    assert (
+        cli.main(["default", "MorphHopper-v0", "--timesteps", "1024", "--out", default, *SMALL])
+        == 0
+    )
+    assert (
+        cli.main(
+            [
+                "random",
+                "MorphHopper-v0",
+                "--timesteps",
+                "1024",
+                "--design-timesteps",
+                "1024",
+                "--total-timesteps",
+                "2048",
+                "--workers",
+                "2",
+                "--out",
+                rnd,
+                *SMALL,
+            ]
+        )
+        == 0
+    )
     return root, default, rnd
 
 
@@ -68,9 +97,25 @@ def test_compare_reads_codesign_and_baseline_runs(baseline_runs, capsys):
 
 
 def test_cli_refuses_bad_input(tmp_path, capsys):
-    assert cli.main(["random", "NoSuchEnv-v0", "--timesteps", "1e4", "--out", str(tmp_path / "a")]) == 2
+    assert (
+        cli.main(["random", "NoSuchEnv-v0", "--timesteps", "1e4", "--out", str(tmp_path / "a")])
+        == 2
+    )
     assert "unknown env id" in capsys.readouterr().err
-    assert cli.main(["bayesopt", "MorphHopper-v0", "--timesteps", "1e4", "--design-timesteps", "2e4",
-                     "--out", str(tmp_path / "b")]) == 2
+    assert (
+        cli.main(
+            [
+                "bayesopt",
+                "MorphHopper-v0",
+                "--timesteps",
+                "1e4",
+                "--design-timesteps",
+                "2e4",
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 2
+    )
     assert "smaller than one trial" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -12,15 +12,26 @@ from codesign.runner import FINAL_KEYS, read_progress
 from tests.codesign.test_callback import TOTAL, TOY
 from tests.codesign.toy import ENV_ID
 
-HOPPER = ["--n-envs", "2", "--prune-designs", "2", "--histogram-every", "2048",
-          "--histogram-designs", "2", "--eval-episodes", "2"]
+HOPPER = [
+    "--n-envs",
+    "2",
+    "--prune-designs",
+    "2",
+    "--histogram-every",
+    "2048",
+    "--histogram-designs",
+    "2",
+    "--eval-episodes",
+    "2",
+]
 
 
 @pytest.fixture(scope="module")
 def hopper_run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("cli") / "hop")
-    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--seed", "0",
-                     "--out", out, *HOPPER])
+    code = cli.main(
+        ["train", "MorphHopper-v0", "--timesteps", "5120", "--seed", "0", "--out", out, *HOPPER]
+    )
     return code, out
 
 
@@ -28,18 +39,35 @@ def test_cli_run_writes_every_file(hopper_run, capsys):
     code, out = hopper_run
     assert code == 0
     files = set(os.listdir(out))
-    assert {"config.json", "progress.csv", "design_history.jsonl", "histograms.jsonl",
-            "final.json", "checkpoint"} <= files
+    assert {
+        "config.json",
+        "progress.csv",
+        "design_history.jsonl",
+        "histograms.jsonl",
+        "final.json",
+        "checkpoint",
+    } <= files
     assert any(f.startswith("events.out.tfevents") for f in files)
     assert set(os.listdir(os.path.join(out, "checkpoint"))) == {
-        "model.zip", "vecnormalize.pkl", "state.json", "torch_rng.pt"}
+        "model.zip",
+        "vecnormalize.pkl",
+        "state.json",
+        "torch_rng.pt",
+    }
     with open(os.path.join(out, "final.json")) as f:
         final = json.load(f)
     assert tuple(final) == FINAL_KEYS
     assert final["method"] == "codesign" and final["timesteps_train"] == 5120
-    assert set(final["design"]) == {"torso_length", "torso_radius", "thigh_length",
-                                    "thigh_radius", "leg_length", "leg_radius",
-                                    "foot_length", "foot_radius"}
+    assert set(final["design"]) == {
+        "torso_length",
+        "torso_radius",
+        "thigh_length",
+        "thigh_radius",
+        "leg_length",
+        "leg_radius",
+        "foot_length",
+        "foot_radius",
+    }
     with open(os.path.join(out, "config.json")) as f:
         config = json.load(f)
     assert config["seed"] == 0 and config["preset"]["n_envs"] == 2
@@ -107,8 +135,15 @@ class Interrupt(BaseCallback):
 def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):
-        codesign.train(ENV_ID, TOTAL, seed=0, out=out, checkpoint_every=4096,
-                       callbacks=lambda cd: [Interrupt(9000)], **TOY)
+        codesign.train(
+            ENV_ID,
+            TOTAL,
+            seed=0,
+            out=out,
+            checkpoint_every=4096,
+            callbacks=lambda cd: [Interrupt(9000)],
+            **TOY,
+        )
     assert not os.path.exists(os.path.join(out, "final.json"))
     with open(os.path.join(out, "checkpoint", "state.json")) as f:
         assert json.load(f)["num_timesteps"] == 8960  # the start of the interrupted rollout

@@ -12,8 +12,11 @@ from tests.codesign.test_cli import hopper_run  # noqa: F401  (the tiny CLI run)
 
 def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):  # noqa: F811
     _, out = hopper_run
-    for name, draw in (("hist", plots.plot_reward_histograms), ("design", plots.plot_design_evolution),
-                       ("curve", plots.plot_learning_curve)):
+    for name, draw in (
+        ("hist", plots.plot_reward_histograms),
+        ("design", plots.plot_design_evolution),
+        ("curve", plots.plot_learning_curve),
+    ):
         path = str(tmp_path / f"{name}.png")
         fig = draw(out, path)
         assert fig.axes and os.path.getsize(path) > 2000
@@ -28,7 +31,9 @@ def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):  # noqa: F811
 def test_render_writes_a_video_and_a_filmstrip(hopper_run, tmp_path, capsys):  # noqa: F811
     _, out = hopper_run
     video, strip = str(tmp_path / "gait.mp4"), str(tmp_path / "gait.png")
-    assert cli.main(["render", out, "--video", video, "--filmstrip", strip, "--max-steps", "60"]) == 0
+    assert (
+        cli.main(["render", out, "--video", video, "--filmstrip", strip, "--max-steps", "60"]) == 0
+    )
     assert os.path.getsize(video) > 1000
     image = np.asarray(Image.open(strip))
     assert image.shape[1] > image.shape[0] and image.std() > 10

@@ -9,7 +9,13 @@ def test_schedule_phases_at_the_right_steps():
     s = Schedule(warmup=0.1, prune_at=(0.2, 0.3, 0.4), finetune=0.1)
     total = 1000
     assert [s.phase(t, total) for t in (0, 99, 100, 500, 899, 900, 1000)] == [
-        "warmup", "warmup", "design", "design", "design", "finetune", "finetune"
+        "warmup",
+        "warmup",
+        "design",
+        "design",
+        "design",
+        "finetune",
+        "finetune",
     ]
 
 

@@ -86,11 +86,28 @@ def test_pickle_and_equality(space):
 @pytest.mark.parametrize(
     "robot, dim, defaults",
     [
-        ("Hopper", 8, {"torso_length": 0.4, "thigh_length": 0.45, "foot_length": 0.39,
-                       "foot_radius": 0.06, "leg_radius": 0.04}),
+        (
+            "Hopper",
+            8,
+            {
+                "torso_length": 0.4,
+                "thigh_length": 0.45,
+                "foot_length": 0.39,
+                "foot_radius": 0.06,
+                "leg_radius": 0.04,
+            },
+        ),
         ("Walker", 8, {"torso_length": 0.4, "leg_length": 0.5, "foot_length": 0.2}),
-        ("Ant", 25, {"torso_radius": 0.25, "leg1_hip_length": 0.2828427, "leg3_ankle_length":
-                     0.5656854, "leg4_upper_radius": 0.08}),
+        (
+            "Ant",
+            25,
+            {
+                "torso_radius": 0.25,
+                "leg1_hip_length": 0.2828427,
+                "leg3_ankle_length": 0.5656854,
+                "leg4_upper_radius": 0.08,
+            },
+        ),
     ],
 )
 def test_robot_spaces_match_the_paper(robot, dim, defaults):

@@ -398,8 +398,16 @@ def test_docstring_documents_the_design_space(env_id):
     u = gym.make(env_id).unwrapped
     doc = "\n".join(line.strip() for line in type(u).__doc__.splitlines())
     assert u.design_space.table() in doc
-    for section in ("## Description", "## Action Space", "## Observation Space", "## Rewards",
-                    "## Starting State", "## Episode End", "## Arguments", "## Version History"):
+    for section in (
+        "## Description",
+        "## Action Space",
+        "## Observation Space",
+        "## Rewards",
+        "## Starting State",
+        "## Episode End",
+        "## Arguments",
+        "## Version History",
+    ):
         assert section in doc
 
 

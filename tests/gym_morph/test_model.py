@@ -1,4 +1,4 @@
-"""Models from designs: the fast in-place writer equals a full compile; geometry follows the design."""
+"""Models from designs: the fast writer equals a full compile; geometry follows the design."""
 
 import os
 
