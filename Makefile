@@ -24,6 +24,7 @@ $(VENV)/.installed: setup.py
 
 demo: $(VENV)/.installed
 	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) $(DEMO_ARGS)
+	ln -sfn $(notdir $(DEMO_OUT)) runs/demo  # the analysis notebook's default RUN_DIR
 
 tour: $(VENV)/.installed
 	$(PY) -m gym_morph.demo

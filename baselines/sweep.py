@@ -113,8 +113,16 @@ class Sweep:
         with open(path, encoding="utf-8") as f:
             return json.load(f)
 
-    def run(self, specs: list[dict[str, Any]], bar: tqdm | None = None) -> list[dict[str, Any]]:
-        """Run the specs that have not finished; return one outcome per spec, in order."""
+    def run(
+        self,
+        specs: list[dict[str, Any]],
+        bar: tqdm | None = None,
+        on_outcome: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+    ) -> list[dict[str, Any]]:
+        """Run the specs that have not finished; return one outcome per spec, in order.
+
+        ``on_outcome(spec, outcome)`` is called as each trial ends (or is found finished).
+        """
         outcomes: dict[str, dict[str, Any]] = {}
         todo = []
         for spec in specs:
@@ -122,6 +130,8 @@ class Sweep:
             if record is not None:
                 outcomes[spec["trial"]] = {"status": "ok", "record": record}
                 self.records[spec["trial"]] = record
+                if on_outcome is not None:
+                    on_outcome(spec, outcomes[spec["trial"]])
                 if bar is not None:
                     bar.update(1)
             else:
@@ -140,6 +150,8 @@ class Sweep:
                 write_json_atomic(failed_path, {"spec": spec, **outcome})
                 self.failures[trial] = outcome
             outcomes[trial] = outcome
+            if on_outcome is not None:
+                on_outcome(spec, outcome)
             if bar is not None:
                 bar.update(1)
                 best = self.best()
@@ -323,8 +335,9 @@ def _bayesopt(
 ) -> None:
     from skopt import Optimizer
 
-    # skopt minimizes: it is told -return. A failed evaluation is told the worst value seen so
-    # far (or 0), so that the optimizer moves away from it instead of asking for it again.
+    # skopt minimizes: it is told -return. A failed evaluation (saved as null) is told the worst
+    # value seen so far (or 0), so that the optimizer moves away from it instead of asking for it
+    # again.
     optimizer = Optimizer(
         [(-1.0, 1.0)] * space.dim,
         base_estimator="GP",
@@ -344,16 +357,21 @@ def _bayesopt(
             record = sweep.finished(s["trial"])
             if record is not None and not np.allclose(record.get("u") or [], s["u"]):
                 os.remove(os.path.join(sweep.trial_dir(s["trial"]), "final.json"))
-        outcomes = sweep.run(specs, bar)
-        ys = []
-        for s, outcome in zip(specs, outcomes):
+        values: dict[str, float | None] = {}
+
+        def record(s: dict[str, Any], outcome: dict[str, Any]) -> None:
+            # Saved as each evaluation ends, before the batch is told to the optimizer.
             ok = outcome["status"] == "ok"
-            worst = max(state["y"]) if state["y"] else 0.0
-            ys.append(-outcome["record"]["return_mean"] if ok else worst)
+            values[s["trial"]] = -outcome["record"]["return_mean"] if ok else None
             state["trials"].append(s["trial"])
             state["x"].append(s["u"])
-            state["y"].append(ys[-1])
+            state["y"].append(values[s["trial"]])
             state["status"].append(outcome["status"])
+            write_json_atomic(state_path, state)
+
+        sweep.run(specs, bar, on_outcome=record)
+        told = [y for y in state["y"] if y is not None]
+        worst = max(told) if told else 0.0
+        ys = [worst if values[s["trial"]] is None else values[s["trial"]] for s in specs]
         optimizer.tell([list(x) for x in xs], ys)
-        write_json_atomic(state_path, state)
         done += k

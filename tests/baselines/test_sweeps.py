@@ -26,7 +26,7 @@ def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
     assert np.linalg.norm(best_u - U_BEST) < 0.15
     with open(tmp_path / "bo" / "bayesopt.json") as f:
         state = json.load(f)
-    assert len(state["x"]) == 20 and state["y"][int(np.argmin(state["y"]))] == -final["return_mean"]
+    assert len(state["x"]) == 20 and min(state["y"]) == -final["return_mean"]
     # and better than random sampling with the same number of evaluations
     rnd = synthetic("random", tmp_path / "rnd", design_timesteps=50, total_timesteps=1000)
     assert final["return_mean"] > rnd["return_mean"]
@@ -59,6 +59,9 @@ def test_a_failing_trial_is_recorded_and_the_sweep_finishes(tmp_path):
         executor=LocalExecutor(1),
     )
     assert bo["trials"] == 4 and bo["failed_trials"] == 1
+    with open(tmp_path / "bo" / "bayesopt.json") as f:
+        state = json.load(f)
+    assert state["status"] == ["ok", "ok", "failed", "ok", "ok"] and state["y"][2] is None
 
 
 def test_a_killed_sweep_resumes_without_redoing_finished_trials(tmp_path):
