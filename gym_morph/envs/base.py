@@ -74,7 +74,7 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         self._instability_counts = self.data.warning.number[
             int(mujoco.mjtWarning.mjWARN_BADQPOS) : int(mujoco.mjtWarning.mjWARN_BADQACC) + 1
         ]
-        self._set_design_constants()
+        self._set_design_constants(self._design)
         limited = [
             j
             for j in range(self.model.njnt)
@@ -114,8 +114,8 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
         return model, mujoco.MjData(model)
 
-    def _set_design_constants(self) -> None:
-        self._design_obs = self.design_space.normalize(self._design)
+    def _set_design_constants(self, design: NDArray[np.float64]) -> None:
+        self._design_obs = self.design_space.normalize(design)
         self._height_scale = self.robot.height_scale(self._geometry)
         self.init_qpos = self.model.qpos0.copy()
 
@@ -123,8 +123,7 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         geometry = self.robot.geometry(design, validate=False)  # validated by the caller
         self._writer.apply(geometry)
         self._geometry = geometry
-        self._design = design
-        self._set_design_constants()
+        self._set_design_constants(design)  # DesignAPI records the design itself
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

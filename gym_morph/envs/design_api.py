@@ -44,7 +44,10 @@ class DesignAPI:
         raise NotImplementedError
 
     def _apply_design(self, design: NDArray[np.float64]) -> None:
-        """Make ``design`` (validated) the body of the episode about to start."""
+        """Make ``design`` (validated) the body of the episode about to start.
+
+        The mixin records it as the current design once this returns.
+        """
         raise NotImplementedError
 
     def _init_design(self, design: DesignLike | None) -> NDArray[np.float64]:
