@@ -3,17 +3,19 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
+RUFF := $(VENV)/bin/ruff
 # torch comes first and pinned: a plain `torch` requirement can pull a multi-GB CUDA build,
 # and SB3 runs these small MLPs faster on the CPU anyway.
 TORCH ?= torch==2.13.0
-export MUJOCO_GL ?= egl
+# Python code checked by ruff (house style: ruff.toml).
+LINTED := gym_morph codesign baselines benchmarks tests setup.py
 
 # The demo: a short co-design run of the Hopper (a few minutes on 2 cores).
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 DEMO_ARGS ?= --timesteps 150000 --seed 0 --prune-designs 10 --histogram-every 50000 \
 	--histogram-designs 20 --eval-episodes 20
 
-.PHONY: demo tour test bench clean
+.PHONY: demo tour test lint fix bench clean
 
 $(VENV)/.installed: setup.py
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -22,15 +24,25 @@ $(VENV)/.installed: setup.py
 	$(PIP) install --quiet -e ".[dev]"
 	touch $@
 
+# `make demo`: co-design of MorphHopper-v0 on a small budget, with a progress bar and a summary.
 demo: $(VENV)/.installed
 	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) $(DEMO_ARGS)
 	ln -sfn $(notdir $(DEMO_OUT)) runs/demo  # the analysis notebook's default RUN_DIR
 
+# `make tour`: no learning; every Morph env with random bodies and random actions.
 tour: $(VENV)/.installed
-	$(PY) -m gym_morph.demo
+	$(PY) -m gym_morph.tour
 
-test: $(VENV)/.installed
+test: $(VENV)/.installed lint
 	$(PY) -m pytest -q
+
+lint: $(VENV)/.installed
+	$(RUFF) check $(LINTED)
+	$(RUFF) format --check $(LINTED)
+
+fix: $(VENV)/.installed
+	$(RUFF) check --fix $(LINTED)
+	$(RUFF) format $(LINTED)
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/env_throughput.py

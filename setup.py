@@ -35,6 +35,6 @@ setup(
     extras_require={
         "ray": ["ray[default]>=2.9"],
         # The tests run a real local Ray instance, so the test extra includes Ray.
-        "dev": ["pytest>=8", "nbmake>=1.5", "ray[default]>=2.9"],
+        "dev": ["pytest>=8", "nbmake>=1.5", "ray[default]>=2.9", "ruff>=0.6"],
     },
 )

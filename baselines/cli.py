@@ -4,8 +4,11 @@
 
     baselines default|random|bayesopt ENV_ID --timesteps T --seed S --out DIR
               [--workers N] [--executor local|ray] [--address ADDR] [--preset NAME]
-              [--design-timesteps N] [--total-timesteps N] [--n-envs N] [--eval-episodes N]
+              [--design-timesteps N] [--total-timesteps N] [--n-envs N] [--eval-episodes N] ...
     baselines compare RUN_DIR... [--plot fig3.png]
+
+The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
+``codesign train``, made from the :class:`~codesign.presets.Preset` fields.
 """
 
 from __future__ import annotations
@@ -14,8 +17,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from codesign.cli import _timesteps
-from codesign.presets import PRESETS
+from codesign.cli import _timesteps, add_preset_arguments, preset_overrides
+from codesign.presets import DEFAULT_PRESET, PRESETS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,9 +41,7 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--workers", type=int, default=1, help="trials at once")
         p.add_argument("--executor", choices=["local", "ray"], default="local")
         p.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
-        p.add_argument("--preset", choices=sorted(PRESETS), default="default")
-        p.add_argument("--n-envs", type=int, default=None)
-        p.add_argument("--eval-episodes", type=int, default=None)
+        p.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
         if method != "default":
             p.add_argument(
                 "--design-timesteps",
@@ -54,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
                 default=None,
                 help="steps of the sweep (default 3 T for random, T for bayesopt)",
             )
+        add_preset_arguments(p)
     c = sub.add_parser("compare", help="table and plot of finished runs")
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--plot", default=None, help="write the Fig. 3-like plot to this PNG")
@@ -80,11 +82,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     from baselines.executors import make_executor
     from baselines.sweep import run_baseline
 
-    overrides = {
-        k: v
-        for k, v in (("n_envs", args.n_envs), ("eval_episodes", args.eval_episodes))
-        if v is not None
-    }
     try:
         executor = make_executor(args.executor, args.workers, args.address)
         final = run_baseline(
@@ -99,18 +96,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor=executor,
             workers=args.workers,
             progress=True,
-            **overrides,
+            **preset_overrides(args),
         )
     except (ValueError, ImportError, RuntimeError) as err:
         print(f"baselines {args.command}: error: {err}", file=sys.stderr)
         return 2
     print(
-        f"\n{args.command} on {final['env_id']} (seed {final['seed']}): best return "
-        f"{final['return_mean']:.1f} +- {final['return_std']:.1f} over {final['eval_episodes']} "
-        f"episodes, {final['trials']} trials ({final['failed_trials']} failed), steps used "
-        f"{final['timesteps_train']:,} + {final['timesteps_eval']:,}"
+        f"\n{args.command} on {final.env_id} (seed {final.seed}): best return "
+        f"{final.return_mean:.1f} +- {final.return_std:.1f} over {final.eval_episodes} "
+        f"episodes, {final.extra['trials']} trials ({final.extra['failed_trials']} failed), "
+        f"steps used {final.timesteps_train:,} + {final.timesteps_eval:,}"
     )
-    for name, value in final["design"].items():
+    for name, value in final.design.items():
         print(f"  {name:<20} {value:.4f}")
     return 0
 

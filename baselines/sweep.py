@@ -9,7 +9,7 @@
   default T / 10, so about 10 designs in T as in the paper) and returns its mean evaluation
   return. With several workers it asks for a batch of points.
 
-A sweep directory::
+A sweep directory (its files are those of :mod:`codesign.rundir`)::
 
     sweep.json                 the settings
     trials/tNNN/               each trial: config.json, progress.csv, final.json (or failed.json)
@@ -22,9 +22,7 @@ Running the same sweep again skips the trials that finished (their final.json is
 
 from __future__ import annotations
 
-import csv
 import json
-import os
 from collections.abc import Callable
 from typing import Any
 
@@ -33,7 +31,8 @@ from tqdm import tqdm
 
 from baselines.executors import LocalExecutor, TrialFn
 from codesign.envs import check_design_env
-from codesign.runner import FINAL_KEYS, write_json_atomic
+from codesign.presets import DEFAULT_PRESET
+from codesign.rundir import RunDir, RunResult
 from gym_morph import DesignSpace
 
 #: The paper gives random sampling three times the method's budget.
@@ -56,7 +55,7 @@ def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
         method=spec["method"],
         extra={"trial": spec["trial"], "u": spec["u"]},
         **spec.get("overrides", {}),
-    )
+    ).to_dict()
 
 
 class Sweep:
@@ -79,13 +78,12 @@ class Sweep:
         progress: bool = False,
     ) -> None:
         self.out = out
+        self.dir = RunDir(out)
         self.trial_fn = trial_fn
         self.executor = executor if executor is not None else LocalExecutor(1)
         self.progress = progress
-        path = os.path.join(out, "sweep.json")
-        if os.path.exists(path):
-            with open(path, encoding="utf-8") as f:
-                saved = json.load(f)
+        saved = self.dir.sweep_settings()
+        if saved is not None:
             if saved != json.loads(json.dumps(settings)):
                 changed = sorted(
                     k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k)
@@ -95,23 +93,19 @@ class Sweep:
                     "another --out, or repeat the original command to resume it"
                 )
         else:
-            os.makedirs(os.path.join(out, "trials"), exist_ok=True)
-            write_json_atomic(path, settings)
+            self.dir.create_sweep(settings)
         self.settings = settings
         self.records: dict[str, dict[str, Any]] = {}
         self.failures: dict[str, dict[str, Any]] = {}
 
-    def trial_dir(self, trial: str) -> str:
+    def trial_dir(self, trial: str) -> RunDir:
         """Directory of trial ``trial``."""
-        return os.path.join(self.out, "trials", trial)
+        return self.dir.trial(trial)
 
     def finished(self, trial: str) -> dict[str, Any] | None:
         """The record of a trial that finished in an earlier or this run, else None."""
-        path = os.path.join(self.trial_dir(trial), "final.json")
-        if not os.path.exists(path):
-            return None
-        with open(path, encoding="utf-8") as f:
-            return json.load(f)
+        run = self.trial_dir(trial)
+        return run.final().to_dict() if run.is_finished else None
 
     def run(
         self,
@@ -138,16 +132,13 @@ class Sweep:
                 todo.append(spec)
         for spec, outcome in self.executor.map(self.trial_fn, todo):
             trial = spec["trial"]
-            directory = self.trial_dir(trial)
-            os.makedirs(directory, exist_ok=True)
-            failed_path = os.path.join(directory, "failed.json")
+            run = self.trial_dir(trial)
             if outcome["status"] == "ok":
-                write_json_atomic(os.path.join(directory, "final.json"), outcome["record"])
-                if os.path.exists(failed_path):
-                    os.remove(failed_path)
+                run.write_final(outcome["record"])
+                run.clear_failure()
                 self.records[trial] = outcome["record"]
             else:
-                write_json_atomic(failed_path, {"spec": spec, **outcome})
+                run.write_failure({"spec": spec, **outcome})
                 self.failures[trial] = outcome
             outcomes[trial] = outcome
             if on_outcome is not None:
@@ -165,7 +156,7 @@ class Sweep:
             return None
         return max(self.records.values(), key=lambda r: r["return_mean"])
 
-    def finish(self, method: str, seed: int) -> dict[str, Any]:
+    def finish(self, method: str, seed: int) -> RunResult:
         """Write ``trials.csv`` and the sweep's ``final.json``; return the latter."""
         rows = []
         for trial in sorted(set(self.records) | set(self.failures)):
@@ -180,29 +171,25 @@ class Sweep:
                     "error": "" if record else self.failures[trial]["error"],
                 }
             )
-        with open(os.path.join(self.out, "trials.csv"), "w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["trial"])
-            writer.writeheader()
-            writer.writerows(rows)
+        self.dir.write_trials_table(rows)
         best = self.best()
         if best is None:
             raise RuntimeError(
                 f"every trial of {self.out} failed; see the failed.json files in its trials/"
             )
         records = list(self.records.values())
-        final = {key: best[key] for key in FINAL_KEYS}
-        final.update(
-            method=method,
-            seed=seed,
-            # The sweep's cost, for honest budget comparisons: every trial's steps.
-            timesteps_train=int(sum(r["timesteps_train"] for r in records)),
-            timesteps_eval=int(sum(r["timesteps_eval"] for r in records)),
-            wall_time_s=float(sum(r["wall_time_s"] for r in records)),
-        )
-        final["best_trial"] = best.get("trial")
-        final["trials"] = len(records)
-        final["failed_trials"] = len(self.failures)
-        write_json_atomic(os.path.join(self.out, "final.json"), final)
+        final = RunResult.from_dict(best, run_dir=self.out)
+        final.method, final.seed = method, seed
+        final.extra = {
+            "best_trial": best.get("trial"),
+            "trials": len(records),
+            "failed_trials": len(self.failures),
+        }
+        # The sweep's cost, for honest budget comparisons: every trial's steps.
+        final.timesteps_train = int(sum(r["timesteps_train"] for r in records))
+        final.timesteps_eval = int(sum(r["timesteps_eval"] for r in records))
+        final.wall_time_s = float(sum(r["wall_time_s"] for r in records))
+        self.dir.write_final(final)
         return final
 
     def close(self) -> None:
@@ -212,7 +199,7 @@ class Sweep:
 
 def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides):
     u = None if design_u is None else [float(v) for v in design_u]
-    design = None if u is None else space.as_dict(space.denormalize(np.clip(u, -1.0, 1.0)))
+    design = None if u is None else space.as_dict(space.from_unit(u))
     return {
         "env_id": env_id,
         "trial": trial,
@@ -222,7 +209,7 @@ def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, 
         "seed": int(seed),
         "preset": preset,
         "method": method,
-        "out": os.path.join(out, "trials", trial),
+        "out": RunDir(out).trial(trial).path,
         "overrides": overrides,
     }
 
@@ -249,7 +236,7 @@ def run_baseline(
     out: str = "runs/baseline",
     design_timesteps: int | None = None,
     total_timesteps: int | None = None,
-    preset: str = "default",
+    preset: str = DEFAULT_PRESET,
     executor: Any = None,
     workers: int = 1,
     trial_fn: TrialFn = ppo_trial,
@@ -257,8 +244,8 @@ def run_baseline(
     n_initial_points: int = 3,
     progress: bool = False,
     **overrides: Any,
-) -> dict[str, Any]:
-    """Run one baseline; return its ``final.json`` record.
+) -> RunResult:
+    """Run one baseline; return its result (also its ``final.json``).
 
     Args:
         method: ``"default"``, ``"random"`` or ``"bayesopt"``.
@@ -344,7 +331,6 @@ def _bayesopt(
         n_initial_points=min(n_initial_points, n_trials),
         random_state=seed,
     )
-    state_path = os.path.join(sweep.out, "bayesopt.json")
     state: dict[str, list] = {"trials": [], "x": [], "y": [], "status": []}
     done = 0
     while done < n_trials:
@@ -356,7 +342,7 @@ def _bayesopt(
         for s in specs:
             record = sweep.finished(s["trial"])
             if record is not None and not np.allclose(record.get("u") or [], s["u"]):
-                os.remove(os.path.join(sweep.trial_dir(s["trial"]), "final.json"))
+                sweep.trial_dir(s["trial"]).remove_final()
         values: dict[str, float | None] = {}
 
         def record(s: dict[str, Any], outcome: dict[str, Any]) -> None:
@@ -367,7 +353,7 @@ def _bayesopt(
             state["x"].append(s["u"])
             state["y"].append(values[s["trial"]])
             state["status"].append(outcome["status"])
-            write_json_atomic(state_path, state)
+            sweep.dir.write_bayesopt(state)
 
         sweep.run(specs, bar, on_outcome=record)
         told = [y for y in state["y"] if y is not None]

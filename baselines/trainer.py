@@ -1,13 +1,12 @@
 """The fixed-design trainer: PPO on one body for a step budget, scored by the co-design protocol.
 
-It imports everything that must match co-design (presets, policy setup, observation scaling,
-evaluation protocol) from ``codesign``, so a baseline differs from the method only in how the
-body is chosen.
+It imports everything that must match co-design (settings resolution, policy setup, observation
+scaling, evaluation protocol, run-directory format, result record) from ``codesign``, so a
+baseline differs from the method only in how the body is chosen.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from typing import Any
 
@@ -15,9 +14,11 @@ import numpy as np
 import torch
 from stable_baselines3.common.logger import configure
 
-from codesign.envs import check_design_env, make_vec_env
-from codesign.presets import Preset, get_preset
-from codesign.runner import FINAL_KEYS, build_ppo, evaluate_design, versions, write_json_atomic
+from codesign.envs import TORCH_THREADS, check_design_env, make_vec_env
+from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, evaluate_design
+from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
+from codesign.rundir import RunDir, RunResult, make_config
+from codesign.training import build_ppo
 
 
 def train_fixed_design(
@@ -26,14 +27,14 @@ def train_fixed_design(
     total_timesteps: int,
     seed: int = 0,
     out: str | None = None,
-    preset: str | Preset = "default",
+    preset: str | Preset = DEFAULT_PRESET,
     method: str = "default",
     n_envs: int | None = None,
-    eval_envs: int = 4,
-    torch_threads: int | None = 1,
+    eval_envs: int = EVAL_ENVS,
+    torch_threads: int | None = TORCH_THREADS,
     extra: dict[str, Any] | None = None,
     **overrides: Any,
-) -> dict[str, Any]:
+) -> RunResult:
     """Train PPO on ``design`` for ``total_timesteps`` steps and evaluate the final policy.
 
     Args:
@@ -51,16 +52,13 @@ def train_fixed_design(
         **overrides: :class:`~codesign.presets.Preset` fields.
 
     Returns:
-        The record, with the keys of co-design's ``final.json`` (and ``extra``).
+        The result, also written to ``out/final.json`` (the keys of every ``final.json``, then
+        ``extra``).
     """
     start = time.perf_counter()
     space = check_design_env(env_id)
     x = space.default.copy() if design is None else space.validate(design)
-    settings = get_preset(preset) if isinstance(preset, str) else preset
-    if n_envs is not None:
-        overrides["n_envs"] = n_envs
-    settings = settings.replace(**overrides)
-    settings.validate()
+    settings = resolve_settings(preset, n_envs=n_envs, **overrides)
     if total_timesteps < settings.rollout_size:
         raise ValueError(
             f"total_timesteps={total_timesteps} is less than one PPO rollout "
@@ -68,45 +66,38 @@ def train_fixed_design(
         )
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
+    run = RunDir(out) if out is not None else None
     venv = make_vec_env(env_id, settings.n_envs, seed=seed)
     try:
         venv.env_method("set_design", x)  # takes effect at learn()'s first reset
         model = build_ppo(venv, settings, space.dim, seed)
-        if out is not None:
-            os.makedirs(out, exist_ok=True)
-            write_json_atomic(
-                os.path.join(out, "config.json"),
-                {
-                    "env_id": env_id,
-                    "method": method,
-                    "design": space.as_dict(x),
-                    "total_timesteps": int(total_timesteps),
-                    "seed": seed,
-                    "preset": settings.to_dict(),
-                    "versions": versions(),
-                },
+        venv = model.get_env()
+        if run is not None:
+            config = make_config(
+                env_id, method, seed, total_timesteps, settings, space, design=space.as_dict(x)
             )
-            model.set_logger(configure(out, ["csv"]))
+            run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
+            model.set_logger(configure(run.path, ["csv"]))
         model.learn(int(total_timesteps))
         returns, lengths = evaluate_design(
-            model, env_id, x, settings.eval_episodes, eval_envs, seed + 2
+            model, env_id, x, settings.eval_episodes, eval_envs, seed + FINAL_EVAL_SEED_OFFSET
         )
     finally:
         venv.close()
-    record: dict[str, Any] = {
-        "env_id": env_id,
-        "method": method,
-        "seed": seed,
-        "design": space.as_dict(x),
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
-        "eval_episodes": settings.eval_episodes,
-        "timesteps_train": int(model.num_timesteps),
-        "timesteps_eval": int(lengths.sum()),
-        "wall_time_s": time.perf_counter() - start,
-    }
-    assert tuple(record) == FINAL_KEYS
-    record.update(extra or {})
-    if out is not None:
-        write_json_atomic(os.path.join(out, "final.json"), record)
-    return record
+    result = RunResult(
+        env_id=env_id,
+        method=method,
+        seed=seed,
+        design=space.as_dict(x),
+        return_mean=float(np.mean(returns)),
+        return_std=float(np.std(returns)),
+        eval_episodes=settings.eval_episodes,
+        timesteps_train=int(model.num_timesteps),
+        timesteps_eval=int(lengths.sum()),
+        wall_time_s=time.perf_counter() - start,
+        extra=dict(extra or {}),
+        run_dir=out,
+    )
+    if run is not None:
+        run.write_final(result)
+    return result

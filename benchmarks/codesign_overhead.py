@@ -25,22 +25,14 @@ from stable_baselines3 import PPO
 
 from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
-from codesign.envs import DesignVecNormalize, check_design_env, make_env, make_vec_env
+from codesign.envs import check_design_env, make_env, make_vec_env
 from codesign.presets import Schedule, get_preset
+from codesign.training import build_ppo
 
 
 def build(env_id: str, preset, seed: int) -> PPO:
     space = check_design_env(env_id)
-    venv = make_vec_env(env_id, preset.n_envs, seed=seed)
-    venv = DesignVecNormalize(
-        venv,
-        design_dim=space.dim,
-        norm_obs=True,
-        norm_reward=preset.norm_reward,
-        clip_obs=preset.clip_obs,
-        gamma=preset.gamma,
-    )
-    return PPO("MlpPolicy", venv, seed=seed, device="cpu", **preset.ppo_kwargs())
+    return build_ppo(make_vec_env(env_id, preset.n_envs, seed=seed), preset, space.dim, seed)
 
 
 def main() -> None:

@@ -6,36 +6,54 @@ Reinforcement Learning* (ICRA 2019), as a Stable-Baselines3 PPO callback::
     import codesign
     result = codesign.train("MorphHopper-v0", total_timesteps=2_000_000, seed=0, out="runs/hop")
     result.design, result.return_mean
+
+One module per concept:
+
+- :mod:`codesign.distribution`: the design mixture, its REINFORCE-Adam optimizer, and the
+  sampler the training envs draw bodies from;
+- :mod:`codesign.callback`: the co-design optimizer as an SB3 callback;
+- :mod:`codesign.presets`: every hyperparameter (presets, schedule) and ``resolve_settings``;
+- :mod:`codesign.evaluation`: the evaluation protocol, its constants and episode runner;
+- :mod:`codesign.rundir`: run and sweep directories, and the result record of every method;
+- :mod:`codesign.training`: ``train`` and ``build_ppo``;
+- :mod:`codesign.envs`: training env factories and design-aware observation normalization;
+- :mod:`codesign.plots`, :mod:`codesign.render`, :mod:`codesign.cli`: pictures, gaits, command.
 """
 
 from codesign.callback import CoDesignCallback
-from codesign.distribution import Adam, AdamConfig, DesignDistribution
-from codesign.evaluation import EpisodeRunner, MixtureSampler
-from codesign.presets import (
+from codesign.distribution import Adam, AdamConfig, DesignDistribution, MixtureSampler
+from codesign.evaluation import (
     EVAL_DETERMINISTIC,
+    EVAL_ENVS,
     EVAL_EPISODES,
-    PRESETS,
-    Preset,
-    Schedule,
-    get_preset,
+    EpisodeRunner,
+    evaluate,
+    evaluate_design,
 )
-from codesign.runner import CoDesignResult, evaluate, read_progress, train
+from codesign.presets import PRESETS, Preset, Schedule, get_preset, resolve_settings
+from codesign.rundir import RunDir, RunDirError, RunResult
+from codesign.training import build_ppo, train
 
 __all__ = [
     "Adam",
     "AdamConfig",
     "CoDesignCallback",
-    "CoDesignResult",
     "DesignDistribution",
     "EVAL_DETERMINISTIC",
+    "EVAL_ENVS",
     "EVAL_EPISODES",
     "EpisodeRunner",
     "MixtureSampler",
     "PRESETS",
     "Preset",
+    "RunDir",
+    "RunDirError",
+    "RunResult",
     "Schedule",
+    "build_ppo",
     "evaluate",
+    "evaluate_design",
     "get_preset",
-    "read_progress",
+    "resolve_settings",
     "train",
 ]

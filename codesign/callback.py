@@ -2,7 +2,7 @@
 
 PPO trains one policy on every body; this callback owns the design distribution around it:
 
-- it installs a :class:`~codesign.evaluation.MixtureSampler` in every training env (through
+- it installs a :class:`~codesign.distribution.MixtureSampler` in every training env (through
   ``env_method``, so it reaches envs behind wrappers and in subprocesses); each env then draws a
   new body at every reset and reports it, with the mixture component and the unclipped sample,
   in its step infos;
@@ -13,13 +13,14 @@ PPO trains one policy on every body; this callback owns the design distribution 
 - in the fine-tuning phase it fixes every env to the mode design;
 - every ``histogram_every`` steps it records a reward histogram sample (designs drawn from the
   current distribution, one episode each), and after every change it records the distribution.
+
+Its episodes run through the evaluation protocol's :class:`~codesign.evaluation.EpisodeRunner`;
+its records go to the run directory through :class:`~codesign.rundir.RunDir`.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Callable
 from typing import Any
 
@@ -27,9 +28,10 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from codesign.distribution import Adam, AdamConfig, DesignDistribution
-from codesign.evaluation import EpisodeRunner, MixtureSampler, policy_actor
+from codesign.distribution import Adam, AdamConfig, DesignDistribution, MixtureSampler
+from codesign.evaluation import EVAL_ENVS, EpisodeRunner, policy_actor
 from codesign.presets import Schedule
+from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
 
 
@@ -63,8 +65,8 @@ class CoDesignCallback(BaseCallback):
         prune_designs: int = 100,
         histogram_every: int = 0,
         histogram_designs: int = 100,
-        eval_envs: int = 4,
-        run_dir: str | None = None,
+        eval_envs: int = EVAL_ENVS,
+        run_dir: str | RunDir | None = None,
         seed: int = 0,
         verbose: int = 0,
     ) -> None:
@@ -84,7 +86,7 @@ class CoDesignCallback(BaseCallback):
         self.histogram_every = histogram_every
         self.histogram_designs = histogram_designs
         self.eval_envs = eval_envs
-        self.run_dir = run_dir
+        self.run_dir = None if run_dir is None else RunDir(run_dir)
         self.rng = np.random.default_rng(seed)
         # Progress, saved in checkpoints.
         self.eval_timesteps = 0
@@ -117,7 +119,7 @@ class CoDesignCallback(BaseCallback):
     # ----------------------------------------------------------------------------- hooks
     def _on_training_start(self) -> None:
         self.install(self.training_env)
-        if self.run_dir is not None and not self._history_exists():
+        if self.run_dir is not None and not self.run_dir.has(DESIGN_HISTORY):
             self._record("init")
 
     def _on_step(self) -> bool:
@@ -194,10 +196,9 @@ class CoDesignCallback(BaseCallback):
         dist = self.distribution
         scores = np.full(dist.n_components, -np.inf)
         for k in np.flatnonzero(dist.alive):
-            us = dist.means[k] + dist.stds[k] * self.rng.standard_normal(
-                (self.prune_designs, dist.dim)
+            designs = self.design_space.from_unit(
+                dist.sample_component(k, self.prune_designs, self.rng)
             )
-            designs = self.design_space.denormalize(np.clip(us, -1.0, 1.0))
             returns, _ = self._run(designs, deterministic=False)
             scores[k] = float(np.mean(returns))
         removed = dist.prune(np.where(np.isfinite(scores), scores, 0.0))
@@ -215,13 +216,13 @@ class CoDesignCallback(BaseCallback):
 
     def _histogram(self) -> None:
         us = [self.distribution.sample(self.rng)[0] for _ in range(self.histogram_designs)]
-        designs = self.design_space.denormalize(np.clip(np.stack(us), -1.0, 1.0))
+        designs = self.design_space.from_unit(np.stack(us))
         if self.finetuning:
             designs = np.repeat(self.final_design()[None], self.histogram_designs, axis=0)
         returns, lengths = self._run(designs, deterministic=False)
         if self.run_dir is not None:
-            self._append(
-                "histograms.jsonl",
+            self.run_dir.append(
+                HISTOGRAMS,
                 {
                     "timesteps": self.num_timesteps,
                     "phase": "finetune" if self.finetuning else "mixture",
@@ -243,9 +244,7 @@ class CoDesignCallback(BaseCallback):
     # ------------------------------------------------------------------------ bookkeeping
     def _physical(self) -> tuple[np.ndarray, np.ndarray]:
         dist, space = self.distribution, self.design_space
-        means = space.denormalize(np.clip(dist.means, -1.0, 1.0))
-        stds = dist.stds * (space.high - space.low) / 2.0
-        return means, stds
+        return space.from_unit(dist.means), dist.stds * space.unit_scale
 
     def _log(self) -> None:
         means, stds = self._physical()
@@ -263,8 +262,8 @@ class CoDesignCallback(BaseCallback):
         if self.run_dir is None:
             return
         means, stds = self._physical()
-        self._append(
-            "design_history.jsonl",
+        self.run_dir.append(
+            DESIGN_HISTORY,
             {
                 "timesteps": self.num_timesteps,
                 "event": event,
@@ -275,14 +274,6 @@ class CoDesignCallback(BaseCallback):
                 **extra,
             },
         )
-
-    def _append(self, name: str, record: dict[str, Any]) -> None:
-        assert self.run_dir is not None
-        with open(os.path.join(self.run_dir, name), "a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
-
-    def _history_exists(self) -> bool:
-        return os.path.exists(os.path.join(self.run_dir or "", "design_history.jsonl"))
 
     # ----------------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict[str, Any]:

@@ -2,23 +2,34 @@
 
 ::
 
-    codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--n-envs 8]
-                   [--vec dummy|subproc] [--preset default|paper] [--resume]
+    codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
+                   [--vec dummy|subproc] [--resume] [--n-envs 8] [--prune-designs 100] ...
     codesign eval RUN_DIR --episodes 100
     codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
+
+Every field of :class:`~codesign.presets.Preset` is also a flag (``--n-envs``,
+``--learning-rate``, ``--schedule '{"warmup": 0.05}'``, ...), made from the dataclass by
+:func:`add_preset_arguments`; the ``baselines`` command shares them.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import re
 import sys
+import typing
 from collections.abc import Sequence
+from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from codesign.presets import PRESETS
+from codesign.envs import DEFAULT_VEC, VECS
+from codesign.evaluation import EVAL_EPISODES
+from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from gym_morph.registration import MAX_EPISODE_STEPS
 
 
 class ProgressBar(BaseCallback):
@@ -43,12 +54,13 @@ class ProgressBar(BaseCallback):
         )
 
     def _on_step(self) -> bool:
-        assert self.bar is not None
-        self.bar.update(self.num_timesteps - self.bar.n)
+        if self.bar is not None:
+            self.bar.update(self.num_timesteps - self.bar.n)
         return True
 
     def _on_rollout_start(self) -> None:
-        assert self.bar is not None
+        if self.bar is None:
+            return
         cd = self.codesign
         phase = cd.schedule.phase(self.num_timesteps, cd.total_timesteps)
         returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
@@ -74,6 +86,74 @@ def _timesteps(text: str) -> int:
     return int(value)
 
 
+def _whole(text: str) -> int:
+    # Whole numbers may be written as 2e5 too.
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value != int(value):
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text}")
+    return int(value)
+
+
+def _json(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"expected JSON such as [64, 64], got {text!r}: {err}")
+
+
+def _field_docs(cls: type) -> dict[str, str]:
+    """The one-line description of each field, from the class docstring's Attributes section."""
+    section = (cls.__doc__ or "").split("Attributes:", 1)[-1]
+    docs: dict[str, str] = {}
+    for name, text in re.findall(r"^\s{8}(\w+): (.*(?:\n\s{12}.*)*)", section, re.M):
+        docs[name] = " ".join(text.split())
+    return docs
+
+
+def add_preset_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add a flag for every :class:`~codesign.presets.Preset` field (but ``name``).
+
+    Numbers, strings and booleans (``--norm-reward`` / ``--no-norm-reward``) are plain flags;
+    tuples and the nested ``schedule`` and ``design_optim`` take JSON. A flag not given leaves
+    the preset's value; :func:`preset_overrides` collects the given ones.
+    """
+    group = parser.add_argument_group(
+        "settings", "fields of the preset, each overriding the value of --preset"
+    )
+    docs, hints, default = (
+        _field_docs(Preset),
+        typing.get_type_hints(Preset),
+        get_preset(DEFAULT_PRESET),
+    )
+    for f in dataclasses.fields(Preset):
+        if f.name == "name":
+            continue
+        flag, hint, value = "--" + f.name.replace("_", "-"), hints[f.name], getattr(default, f.name)
+        if dataclasses.is_dataclass(value):
+            value = dataclasses.asdict(value)
+        shown = json.dumps(value) if isinstance(value, (dict, tuple)) else value
+        text = f"{docs.get(f.name, f.name)} (default preset: {shown})".replace("%", "%%")
+        if hint is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif hint is int:
+            group.add_argument(flag, type=_whole, default=None, help=text)
+        elif hint is float or hint == (float | None):
+            group.add_argument(flag, type=float, default=None, help=text)
+        elif hint is str:
+            group.add_argument(flag, default=None, help=text)
+        else:
+            group.add_argument(flag, type=_json, default=None, metavar="JSON", help=text)
+
+
+def preset_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The preset fields given on the command line (see :func:`add_preset_arguments`)."""
+    names = [f.name for f in dataclasses.fields(Preset) if f.name != "name"]
+    return {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="codesign", description="Joint design and control optimization."
@@ -84,23 +164,13 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--timesteps", type=_timesteps, required=True, help="training steps, e.g. 2e6")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")
-    t.add_argument("--n-envs", type=int, default=None, help="parallel envs (preset: 8)")
-    t.add_argument("--vec", choices=["dummy", "subproc"], default="dummy")
-    t.add_argument("--preset", choices=sorted(PRESETS), default="default")
+    t.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
+    t.add_argument("--vec", choices=sorted(VECS), default=DEFAULT_VEC)
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument(
-        "--prune-designs", type=int, default=None, help="designs per component when pruning (100)"
+        "--checkpoint-every", type=_whole, default=None, help="steps between checkpoints"
     )
-    t.add_argument(
-        "--histogram-every", type=int, default=None, help="steps between reward histograms"
-    )
-    t.add_argument(
-        "--histogram-designs", type=int, default=None, help="designs per histogram (100)"
-    )
-    t.add_argument(
-        "--eval-episodes", type=int, default=None, help="episodes of the final evaluation (100)"
-    )
-    t.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
+    add_preset_arguments(t)
     r = sub.add_parser("render", help="render the final design's gait: video and filmstrip")
     r.add_argument("run_dir")
     r.add_argument("--video", default=None, help="MP4 to write (tracking camera)")
@@ -108,11 +178,11 @@ def _parser() -> argparse.ArgumentParser:
         "--filmstrip", default=None, help="PNG to write: frames at fixed intervals, overlaid"
     )
     r.add_argument("--frames", type=int, default=8, help="frames in the filmstrip")
-    r.add_argument("--max-steps", type=int, default=1000)
+    r.add_argument("--max-steps", type=int, default=MAX_EPISODE_STEPS)
     r.add_argument("--seed", type=int, default=0)
     e = sub.add_parser("eval", help="re-evaluate a finished run")
     e.add_argument("run_dir")
-    e.add_argument("--episodes", type=int, default=100)
+    e.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     e.add_argument("--seed", type=int, default=0)
     return parser
 
@@ -121,7 +191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``codesign`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     # Imported here so that `codesign --help` answers at once.
-    from codesign import runner
+    from codesign import evaluation, training
 
     if args.command == "render":
         from codesign.render import render_gait
@@ -135,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 max_steps=args.max_steps,
                 seed=args.seed,
             )
-        except (ValueError, FileNotFoundError) as err:
+        except (ValueError, OSError) as err:
             print(f"codesign render: error: {err}", file=sys.stderr)
             return 2
         print(
@@ -146,37 +216,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.command == "eval":
         try:
-            report = runner.evaluate(args.run_dir, episodes=args.episodes, seed=args.seed)
-        except (ValueError, FileNotFoundError) as err:
+            report = evaluation.evaluate(args.run_dir, episodes=args.episodes, seed=args.seed)
+        except (ValueError, OSError) as err:
             print(f"codesign eval: error: {err}", file=sys.stderr)
             return 2
         print(json.dumps(report, indent=2))
         return 0
 
-    overrides = {
-        key: value
-        for key, value in (
-            ("prune_designs", args.prune_designs),
-            ("histogram_every", args.histogram_every),
-            ("histogram_designs", args.histogram_designs),
-            ("eval_episodes", args.eval_episodes),
-        )
-        if value is not None
-    }
     try:
-        result = runner.train(
+        result = training.train(
             args.env_id,
             args.timesteps,
             seed=args.seed,
             out=args.out,
             preset=args.preset,
-            n_envs=args.n_envs,
             vec=args.vec,
             resume=args.resume,
             checkpoint_every=args.checkpoint_every,
             callbacks=lambda codesign: [ProgressBar(args.timesteps, codesign)],
             command=["codesign", *(argv if argv is not None else sys.argv[1:])],
-            **overrides,
+            **preset_overrides(args),
         )
     except ValueError as err:
         print(f"codesign train: error: {err}", file=sys.stderr)

@@ -11,6 +11,9 @@ Following the paper (equations 2-3) and its reference code:
 - REINFORCE: ``loss = mean(-log p(u, c) * R~)`` through the sampled component ``c``
   (log of its weight + log of its density), with returns standardized over the batch;
 - components are pruned by halves, keeping the best-scoring alive ones.
+
+:class:`MixtureSampler` is the distribution as the training envs see it: a picklable snapshot
+that each env draws its next body from at every reset.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from gym_morph import DesignSpace
 
 #: The reference's initial standard deviation: a component then spans the normalized bounds.
 INIT_STD = 0.577
@@ -98,8 +103,12 @@ class DesignDistribution:
         Clip ``u`` to [-1, 1] before giving it to the robot; keep it unclipped for the gradient.
         """
         component = int(rng.choice(np.flatnonzero(self.alive)))
-        u = self.means[component] + self.stds[component] * rng.standard_normal(self.dim)
-        return u, component
+        return self.sample_component(component, 1, rng)[0], component
+
+    def sample_component(self, component: int, n: int, rng: np.random.Generator) -> NDArray:
+        """``n`` unclipped normalized designs from the Gaussian of ``component``, (n, dim)."""
+        self._check_component(component)
+        return self.means[component] + self.stds[component] * rng.standard_normal((n, self.dim))
 
     def log_prob(self, u: ArrayLike, component: int) -> float:
         """``log p(u, c)``: the log weight of component ``c`` plus its log density at ``u``."""
@@ -291,3 +300,21 @@ class Adam:
         self.m = np.asarray(state["m"], dtype=np.float64).reshape(self.shape)
         self.v = np.asarray(state["v"], dtype=np.float64).reshape(self.shape)
         self.t = int(state["t"])
+
+
+class MixtureSampler:
+    """A picklable snapshot of a :class:`DesignDistribution`, for ``set_design_sampler``.
+
+    Returns the clipped design in physical units, and reports the component and the unclipped
+    normalized sample in ``info["design_info"]`` (keys ``component`` and ``u``), which is what
+    the REINFORCE update pairs with each episode's return.
+    """
+
+    def __init__(self, distribution: DesignDistribution, space: DesignSpace) -> None:
+        self.distribution = DesignDistribution.from_dict(distribution.to_dict())
+        self.space = space
+
+    def __call__(self, rng: np.random.Generator) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        u, component = self.distribution.sample(rng)
+        design = self.space.from_unit(u)
+        return design, {"component": component, "u": u}

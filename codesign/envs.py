@@ -48,15 +48,22 @@ def check_design_env(env_id: str) -> DesignSpace:
         env.close()
 
 
-def make_vec_env(env_id: str, n_envs: int, vec: str = "dummy", seed: int | None = None) -> VecEnv:
+#: The vector envs a run can train on: SB3's DummyVecEnv (one process) or SubprocVecEnv.
+VECS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+#: The vector env a run uses unless told otherwise.
+DEFAULT_VEC = "dummy"
+#: Torch threads of a training process: the networks are small, and one thread is faster than
+#: several that fight the envs for the cores.
+TORCH_THREADS = 1
+
+
+def make_vec_env(
+    env_id: str, n_envs: int, vec: str = DEFAULT_VEC, seed: int | None = None
+) -> VecEnv:
     """``n_envs`` Monitor-wrapped envs in a DummyVecEnv or SubprocVecEnv (``vec``)."""
-    fns = [partial(_monitored, env_id) for _ in range(n_envs)]
-    if vec == "dummy":
-        venv: VecEnv = DummyVecEnv(fns)
-    elif vec == "subproc":
-        venv = SubprocVecEnv(fns)
-    else:
-        raise ValueError(f"vec={vec!r} must be 'dummy' or 'subproc'")
+    if vec not in VECS:
+        raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
+    venv: VecEnv = VECS[vec]([partial(_monitored, env_id) for _ in range(n_envs)])
     if seed is not None:
         venv.seed(seed)
     return venv

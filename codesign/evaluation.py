@@ -1,39 +1,37 @@
-"""Running designs: the env-side mixture sampler, and episodes of given designs under a policy.
+"""The evaluation protocol: how designs and policies are scored, for every method.
 
-The sampler is what training envs draw their body from at every reset. Evaluation (pruning,
-reward histograms, the final score) runs on envs of its own, never on the training envs, and
-counts its steps so that budgets can be compared honestly.
+Evaluation (pruning, reward histograms, the final score of co-design and of every baseline) runs
+on envs of its own, never on the training envs, and counts its steps so that budgets can be
+compared honestly. This module holds the protocol's constants, :class:`EpisodeRunner` (one
+episode per design over a few envs in lockstep), :func:`policy_actor`, :func:`evaluate_design`
+(the protocol itself) and :func:`evaluate` (a finished run, again).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from codesign.distribution import DesignDistribution
-from gym_morph import DesignSpace
+from codesign.envs import check_design_env, make_env
 
-
-class MixtureSampler:
-    """A picklable snapshot of a :class:`DesignDistribution`, for ``set_design_sampler``.
-
-    Returns the clipped design in physical units, and reports the component and the unclipped
-    normalized sample in ``info["design_info"]`` (keys ``component`` and ``u``), which is what
-    the REINFORCE update pairs with each episode's return.
-    """
-
-    def __init__(self, distribution: DesignDistribution, space: DesignSpace) -> None:
-        self.distribution = DesignDistribution.from_dict(distribution.to_dict())
-        self.space = space
-
-    def __call__(self, rng: np.random.Generator) -> tuple[NDArray[np.float64], dict[str, Any]]:
-        u, component = self.distribution.sample(rng)
-        design = self.space.denormalize(np.clip(u, -1.0, 1.0))
-        return design, {"component": component, "u": u}
+#: Final evaluation: episodes of the final design under the final policy (the paper's 100).
+EVAL_EPISODES = 100
+#: The final evaluation acts deterministically (the policy's mean action), as SB3's
+#: ``evaluate_policy`` does; pruning and reward histograms sample actions, as the reference did.
+EVAL_DETERMINISTIC = True
+#: Evaluation envs stepped in lockstep (the policy acts on them as one batch). Only speed
+#: depends on it: episode i always gets the i-th reset seed.
+EVAL_ENVS = 4
+#: A run of seed ``s`` seeds PPO, the training envs and the initial distribution with ``s``;
+#: the episodes of pruning and reward histograms with ``s + DESIGN_EVAL_SEED_OFFSET``; the
+#: final evaluation with ``s + FINAL_EVAL_SEED_OFFSET``.
+DESIGN_EVAL_SEED_OFFSET = 1
+FINAL_EVAL_SEED_OFFSET = 2
 
 
 class EpisodeRunner:
@@ -44,7 +42,9 @@ class EpisodeRunner:
         n_envs: Envs stepped together (the policy acts on them as one batch).
     """
 
-    def __init__(self, make_env: Callable[[], gym.Env], n_envs: int = 4) -> None:
+    def __init__(self, make_env: Callable[[], gym.Env], n_envs: int = EVAL_ENVS) -> None:
+        if n_envs < 1:
+            raise ValueError(f"eval_envs={n_envs} must be >= 1")
         self.envs = [make_env() for _ in range(n_envs)]
 
     def run(
@@ -95,13 +95,16 @@ class EpisodeRunner:
             env.close()
 
 
-def policy_actor(model: Any, deterministic: bool) -> Callable[[NDArray[np.float64]], NDArray]:
+def policy_actor(
+    model: Any, deterministic: bool, normalizer: Any = None
+) -> Callable[[NDArray[np.float64]], NDArray]:
     """An ``act`` function for :meth:`EpisodeRunner.run` from an SB3 model.
 
     Observations are normalized with the training ``VecNormalize`` statistics (without updating
-    them) when the model's env has one.
+    them): ``normalizer``'s, or, when it is None, those of the model's env if it has some.
     """
-    normalizer = model.get_vec_normalize_env()
+    if normalizer is None:
+        normalizer = model.get_vec_normalize_env()
 
     def act(obs: NDArray[np.float64]) -> NDArray:
         if normalizer is not None:
@@ -110,3 +113,88 @@ def policy_actor(model: Any, deterministic: bool) -> Callable[[NDArray[np.float6
         return actions
 
     return act
+
+
+def evaluate_design(
+    model: Any,
+    env_id: str,
+    design: NDArray[np.float64],
+    episodes: int,
+    n_envs: int = EVAL_ENVS,
+    seed: int = 0,
+    deterministic: bool = EVAL_DETERMINISTIC,
+    normalizer: Any = None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The evaluation protocol: ``episodes`` episodes of ``design`` under ``model``'s policy.
+
+    Args:
+        model: An SB3 model.
+        env_id: The env id the model was trained on.
+        design: The body, in physical units.
+        episodes: Number of episodes.
+        n_envs: Envs stepped in lockstep.
+        seed: Seeds the episodes' resets.
+        deterministic: Act with the policy's mean action.
+        normalizer: Observation statistics (default: those of the model's env).
+
+    Returns:
+        The undiscounted returns and the lengths of the episodes.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    runner = EpisodeRunner(partial(make_env, env_id), n_envs)
+    try:
+        return runner.run(
+            [design] * episodes,
+            policy_actor(model, deterministic, normalizer),
+            np.random.default_rng(seed),
+        )
+    finally:
+        runner.close()
+
+
+def load_final_policy(run_dir: str) -> tuple[Any, NDArray[np.float64], Any, Any]:
+    """A finished run's result, final design (an array in physical units), model, normalizer.
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
+    """
+    from codesign.rundir import RunDir
+
+    run = RunDir(run_dir)
+    final = run.final()
+    model, normalizer = run.load_policy()
+    return final, check_design_env(final.env_id).validate(final.design), model, normalizer
+
+
+def evaluate(
+    run_dir: str,
+    episodes: int = EVAL_EPISODES,
+    seed: int = 0,
+    deterministic: bool = EVAL_DETERMINISTIC,
+) -> dict[str, Any]:
+    """Re-evaluate a finished run's final design and policy over ``episodes`` episodes.
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    final, design, model, normalizer = load_final_policy(run_dir)
+    returns, lengths = evaluate_design(
+        model,
+        final.env_id,
+        design,
+        episodes,
+        seed=seed,
+        deterministic=deterministic,
+        normalizer=normalizer,
+    )
+    return {
+        "env_id": final.env_id,
+        "design": final.design,
+        "episodes": episodes,
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "timesteps_eval": int(lengths.sum()),
+    }

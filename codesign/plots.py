@@ -1,18 +1,17 @@
 """Pictures of a co-design run, drawn from its run directory alone (the paper's Fig. 4).
 
 Every function takes a run directory, returns a matplotlib figure, and saves it as a PNG when
-given a path; none needs the training process.
+given a path; none needs the training process. The files are read through
+:class:`~codesign.rundir.RunDir`.
 """
 
 from __future__ import annotations
 
-import json
-import os
 from typing import Any
 
 import numpy as np
 
-from codesign.runner import read_progress
+from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 
 
 def _pyplot():
@@ -21,19 +20,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _jsonl(run_dir: str, name: str) -> list[dict[str, Any]]:
-    path = os.path.join(run_dir, name)
-    if not os.path.exists(path):
-        raise ValueError(f"{run_dir} has no {name}: is it a co-design run directory?")
-    with open(path, encoding="utf-8") as f:
-        return [json.loads(line) for line in f if line.strip()]
-
-
-def _config(run_dir: str) -> dict[str, Any]:
-    with open(os.path.join(run_dir, "config.json"), encoding="utf-8") as f:
-        return json.load(f)
 
 
 def _save(fig, path: str | None):
@@ -49,9 +35,9 @@ def plot_reward_histograms(run_dir: str, path: str | None = None, bins: int = 30
     Columns are training steps, rows are returns, and the shade is the fraction of the designs.
     """
     plt = _pyplot()
-    records = _jsonl(run_dir, "histograms.jsonl")
+    records = RunDir(run_dir).records(HISTOGRAMS)
     if not records:
-        raise ValueError(f"{run_dir}/histograms.jsonl is empty: the run recorded no histograms")
+        raise ValueError(f"{run_dir}/{HISTOGRAMS} is empty: the run recorded no histograms")
     returns = [np.asarray(r["returns"], dtype=float) for r in records]
     steps = np.array([r["timesteps"] for r in records], dtype=float)
     lo = min(float(r.min()) for r in returns)
@@ -89,8 +75,9 @@ def plot_design_evolution(run_dir: str, path: str | None = None, names: list[str
         names: Parameters to draw (default: all).
     """
     plt = _pyplot()
-    history = _jsonl(run_dir, "design_history.jsonl")
-    space = _config(run_dir)["design_space"]
+    run = RunDir(run_dir)
+    history = run.records(DESIGN_HISTORY)
+    space = run.config()["design_space"]
     all_names = space["names"]
     names = names or all_names
     unknown = [n for n in names if n not in all_names]
@@ -141,16 +128,17 @@ def plot_design_evolution(run_dir: str, path: str | None = None, names: list[str
 def plot_learning_curve(run_dir: str, path: str | None = None):
     """Mean training-episode return (SB3's ``rollout/ep_rew_mean``) against training steps."""
     plt = _pyplot()
-    rows = [r for r in read_progress(run_dir) if r.get("rollout/ep_rew_mean")]
+    run = RunDir(run_dir)
+    rows = [r for r in run.progress() if r.get("rollout/ep_rew_mean")]
     if not rows:
-        raise ValueError(f"{run_dir}/progress.csv has no episode returns yet")
+        raise ValueError(f"{run_dir} has no episode returns in its progress.csv yet")
     steps = [float(r["time/total_timesteps"]) for r in rows]
     returns = [float(r["rollout/ep_rew_mean"]) for r in rows]
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.plot(steps, returns)
     ax.set_xlabel("training steps")
     ax.set_ylabel("episode return (last 100 episodes)")
-    ax.set_title(f"Learning curve: {_config(run_dir)['env_id']}")
+    ax.set_title(f"Learning curve: {run.config()['env_id']}")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
@@ -158,14 +146,13 @@ def plot_learning_curve(run_dir: str, path: str | None = None):
 
 def run_summary(run_dir: str) -> dict[str, Any]:
     """The run's ``final.json`` (if finished) with its id and budget, for a notebook's header."""
-    config = _config(run_dir)
+    run = RunDir(run_dir)
+    config = run.config()
     summary = {
         "env_id": config["env_id"],
         "seed": config["seed"],
         "total_timesteps": config["total_timesteps"],
     }
-    final_path = os.path.join(run_dir, "final.json")
-    if os.path.exists(final_path):
-        with open(final_path, encoding="utf-8") as f:
-            summary.update(json.load(f))
+    if run.is_finished:
+        summary.update(run.final().to_dict())
     return summary

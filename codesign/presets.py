@@ -1,9 +1,12 @@
-"""Every number that matters, in one place: PPO presets, the co-design schedule, the protocol.
+"""Every hyperparameter, in one place: PPO presets and the co-design schedule.
 
-The co-design optimizer and the baselines import these; nothing else defines them.
+The co-design optimizer and the baselines import these; nothing else defines them. The
+evaluation protocol's constants live with the protocol, in :mod:`codesign.evaluation`.
+:func:`resolve_settings` is the one way a run's settings are made (a preset, overrides, or the
+settings a run directory saved).
 
-- ``paper``: the reference implementation's values (``shared/reference/nlimb.md``), made for
-  1e9 steps.
+- ``paper``: the reference implementation's values (``docs/reference.md``, "PPO settings of the
+  reference" and "Design distribution and its update"), made for 1e9 steps.
 - ``default``: for 1-5M steps on a small machine. It differs from ``paper`` in the PPO rollout
   and update (``n_steps`` 256, ``batch_size`` 256, ``n_epochs`` 10, constant learning rate 3e-4,
   constant clip range, no value clipping, SB3's Adam) and in the design learning rate (1e-2):
@@ -13,18 +16,15 @@ The co-design optimizer and the baselines import these; nothing else defines the
 from __future__ import annotations
 
 import dataclasses
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 
 from codesign.distribution import AdamConfig
-
-#: Final evaluation: episodes of the final design under the final policy (the paper's 100).
-EVAL_EPISODES = 100
-#: The final evaluation acts deterministically (the policy's mean action), as SB3's
-#: ``evaluate_policy`` does; pruning and reward histograms sample actions, as the reference did.
-EVAL_DETERMINISTIC = True
+from codesign.evaluation import EVAL_EPISODES
 
 
 @dataclass(frozen=True)
@@ -182,17 +182,31 @@ class Preset:
             raise ValueError(f"design_optim.lr={self.design_optim.lr} must be positive")
 
     def replace(self, **changes: Any) -> Preset:
-        """A copy with some fields changed (``schedule`` and ``design_optim`` take dicts too)."""
-        for key, cls in (("schedule", Schedule), ("design_optim", AdamConfig)):
-            if isinstance(changes.get(key), dict):
-                changes[key] = dataclasses.replace(getattr(self, key), **changes[key])
-        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        """A copy with some fields changed.
+
+        ``schedule`` and ``design_optim`` take dicts of their own fields too (the others keep
+        their values), and lists are taken for tuples, so JSON and TOML values work as they are.
+        """
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = set(changes) - set(names)
         if unknown:
-            raise ValueError(
-                f"unknown setting(s) {sorted(unknown)}; valid: "
-                f"{[f.name for f in dataclasses.fields(self)]}"
-            )
+            raise ValueError(f"unknown setting(s) {sorted(unknown)}; valid: {names}")
+        hints = typing.get_type_hints(Preset)
+        for key, value in changes.items():
+            current = getattr(self, key)
+            if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+                changes[key] = _replace_fields(current, value)
+            else:
+                changes[key] = _coerce(hints[key], value)
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Preset:
+        """The inverse of :meth:`to_dict` (a preset saved in a run's ``config.json``)."""
+        if "name" not in data:
+            raise ValueError(f"a saved preset needs a name; got keys {sorted(data)}")
+        rest = {k: v for k, v in data.items() if k != "name"}
+        return cls(name=data["name"]).replace(**rest)
 
     def ppo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``stable_baselines3.PPO`` (policy ``"MlpPolicy"``)."""
@@ -242,6 +256,9 @@ class _linear:
         return f"linear({self.start})"
 
 
+#: The preset a run uses unless told otherwise.
+DEFAULT_PRESET = "default"
+
 PRESETS: dict[str, Preset] = {
     "paper": Preset(
         name="paper",
@@ -274,3 +291,46 @@ def get_preset(name: str) -> Preset:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}")
     return PRESETS[name]
+
+
+def resolve_settings(
+    preset: str | Preset | Mapping[str, Any] = DEFAULT_PRESET, **overrides: Any
+) -> Preset:
+    """The settings of a run: a preset with some fields changed, validated.
+
+    The co-design runner and the baselines' trainer both make their settings here.
+
+    Args:
+        preset: A preset name, a :class:`Preset`, or a preset saved by :meth:`Preset.to_dict`
+            (a run directory's ``config.json["preset"]``).
+        **overrides: :class:`Preset` fields; None values are ignored (a CLI flag not given).
+
+    Raises:
+        ValueError: On an unknown preset or field, or a bad value.
+    """
+    if isinstance(preset, str):
+        base = get_preset(preset)
+    elif isinstance(preset, Preset):
+        base = preset
+    else:
+        base = Preset.from_dict(preset)
+    settings = base.replace(**{k: v for k, v in overrides.items() if v is not None})
+    settings.validate()
+    return settings
+
+
+def _coerce(hint: Any, value: Any) -> Any:
+    # JSON and TOML have lists where the dataclasses have tuples.
+    if isinstance(value, list) and typing.get_origin(hint) is tuple:
+        return tuple(value)
+    return value
+
+
+def _replace_fields(current: Any, changes: Mapping[str, Any]) -> Any:
+    names = [f.name for f in dataclasses.fields(current)]
+    unknown = set(changes) - set(names)
+    if unknown:
+        kind = type(current).__name__
+        raise ValueError(f"unknown {kind} setting(s) {sorted(unknown)}; valid: {names}")
+    hints = typing.get_type_hints(type(current))
+    return dataclasses.replace(current, **{k: _coerce(hints[k], v) for k, v in changes.items()})

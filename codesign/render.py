@@ -6,50 +6,42 @@ side camera, so that a faster robot appears farther to the right; it works on th
 
 from __future__ import annotations
 
-import json
-import os
 from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from stable_baselines3 import PPO
 
-from codesign.envs import DesignVecNormalize, check_design_env, make_env, make_vec_env
-from codesign.evaluation import policy_actor
-from codesign.runner import CHECKPOINT
+from codesign.envs import make_env
+from codesign.evaluation import EVAL_DETERMINISTIC, load_final_policy, policy_actor
+from gym_morph.registration import MAX_EPISODE_STEPS
 
 
 def record_episode(
-    run_dir: str, max_steps: int = 1000, seed: int = 0, deterministic: bool = True
+    run_dir: str,
+    max_steps: int = MAX_EPISODE_STEPS,
+    seed: int = 0,
+    deterministic: bool = EVAL_DETERMINISTIC,
 ) -> dict[str, Any]:
-    """Run the run's final design with its final policy; return its states and return."""
-    with open(os.path.join(run_dir, "final.json"), encoding="utf-8") as f:
-        final = json.load(f)
-    env_id = final["env_id"]
-    space = check_design_env(env_id)
-    design = space.validate(final["design"])
-    checkpoint = os.path.join(run_dir, CHECKPOINT)
-    venv = DesignVecNormalize.load(
-        os.path.join(checkpoint, "vecnormalize.pkl"), make_vec_env(env_id, 1)
-    )
-    try:
-        model = PPO.load(os.path.join(checkpoint, "model.zip"), env=venv, device="cpu")
-        act = policy_actor(model, deterministic)
-        env = make_env(env_id, design=design)
-        u = env.unwrapped
-        obs, _ = env.reset(seed=seed)
-        states = [(u.data.qpos.copy(), u.data.qvel.copy())]
-        total = 0.0
-        for _ in range(max_steps):
-            obs, reward, terminated, truncated, _ = env.step(act(obs[None])[0])
-            total += reward
-            states.append((u.data.qpos.copy(), u.data.qvel.copy()))
-            if terminated or truncated:
-                break
-        return {"env": env, "states": states, "return": total, "final": final}
-    finally:
-        venv.close()
+    """Run the run's final design with its final policy; return its states and return.
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
+    """
+    final, design, model, normalizer = load_final_policy(run_dir)
+    act = policy_actor(model, deterministic, normalizer)
+    env = make_env(final.env_id, design=design)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    states = [(u.data.qpos.copy(), u.data.qvel.copy())]
+    total = 0.0
+    for _ in range(max_steps):
+        obs, reward, terminated, truncated, _ = env.step(act(obs[None])[0])
+        total += reward
+        states.append((u.data.qpos.copy(), u.data.qvel.copy()))
+        if terminated or truncated:
+            break
+    return {"env": env, "states": states, "return": total, "final": final.to_dict()}
 
 
 def _free_camera(lookat, distance: float) -> mujoco.MjvCamera:
@@ -115,7 +107,7 @@ def render_gait(
     video: str | None = None,
     filmstrip_path: str | None = None,
     n_frames: int = 8,
-    max_steps: int = 1000,
+    max_steps: int = MAX_EPISODE_STEPS,
     seed: int = 0,
     width: int = 640,
     height: int = 360,

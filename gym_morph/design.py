@@ -106,6 +106,22 @@ class DesignSpace:
         u = np.asarray(u, dtype=np.float64)
         return self.low + (u + 1.0) * 0.5 * (self.high - self.low)
 
+    def from_unit(self, u: ArrayLike) -> NDArray[np.float64]:
+        """The design of a normalized point: ``u`` clipped to [-1, 1], then denormalized.
+
+        Optimizers work in the unbounded normalized space (a Gaussian sample may leave the
+        cube); the robot gets the nearest design within the bounds.
+        """
+        return self.denormalize(np.clip(u, -1.0, 1.0))
+
+    @property
+    def unit_scale(self) -> NDArray[np.float64]:
+        """Physical units per normalized unit, ``(high - low) / 2``.
+
+        A standard deviation in the normalized space times this is one in physical units.
+        """
+        return self._span / 2.0  # type: ignore[attr-defined]
+
     def sample(self, rng: np.random.Generator) -> NDArray[np.float64]:
         """A design drawn uniformly within the bounds."""
         return self.low + self._span * rng.random(self.dim)  # type: ignore[attr-defined]

@@ -4,11 +4,12 @@ Each robot reads its reference geometry from the shipped Gymnasium v5 XML (``ass
 default design *is* the v5 model, bit for bit. A design is turned into a :class:`Geometry`: the
 positions and sizes of every element that a design moves, written as ``reference + change``
 so that the default design reproduces the XML values exactly. The same :class:`Geometry` is
-written into an ``MjSpec`` for a full compile (:func:`gym_morph.model.compile_design`) or into a
-live ``MjModel`` by the fast path (:class:`gym_morph.model.DesignWriter`); tests prove the two
+written into an ``MjSpec`` for a full compile (:func:`gym_morph.build.compile_design`) or into a
+live ``MjModel`` by the fast path (:class:`gym_morph.build.DesignWriter`); tests prove the two
 agree.
 
-The rules (as in the paper's reference code, see ``shared/reference/nlimb.md``):
+The rules (as in the paper's reference code; see ``docs/reference.md``, section 'Design
+parameters'):
 
 - a capsule's length changes along its axis; child bodies and the joints on a link move with
   the end of the link they hang from;

@@ -1,41 +1,28 @@
 """The analysis notebook runs top to bottom on a tiny co-design run (so it cannot rot silently)."""
 
 import os
+import shutil
 
 import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from codesign import cli
-
 NOTEBOOK = os.path.join(os.path.dirname(__file__), "..", "notebooks", "analysis.ipynb")
+#: A run directory written by gym-morph 0.1.0 (see tests/data/README.md).
+LEGACY_RUN = os.path.join(os.path.dirname(__file__), "data", "run_v0_1_0", "codesign_run")
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("nb") / "run")
-    code = cli.main(
-        [
-            "train",
-            "MorphHopper-v0",
-            "--timesteps",
-            "5120",
-            "--out",
-            out,
-            "--n-envs",
-            "2",
-            "--prune-designs",
-            "2",
-            "--histogram-every",
-            "1024",
-            "--histogram-designs",
-            "4",
-            "--eval-episodes",
-            "2",
-        ]
-    )
-    assert code == 0
-    return out
+@pytest.fixture(params=["this version", "gym-morph 0.1.0"])
+def tiny_run(request, tmp_path):
+    # A copy: the notebook writes its filmstrip into the run directory.
+    if request.param == "this version":
+        code, source = request.getfixturevalue("hopper_run")
+        assert code == 0
+    else:
+        source = LEGACY_RUN
+    copy = str(tmp_path / "run")
+    shutil.copytree(source, copy)
+    return copy
 
 
 def test_notebook_executes_on_a_tiny_run(tiny_run):

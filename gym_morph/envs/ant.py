@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import utils
 from gymnasium.envs.mujoco.ant_v5 import DEFAULT_CAMERA_CONFIG
 from numpy.typing import NDArray
 
@@ -125,49 +124,7 @@ class MorphAntEnv(MorphMujocoEnv):
         include_cfrc_ext_in_observation: bool = True,
         **kwargs: Any,
     ) -> None:
-        utils.EzPickle.__init__(
-            self,
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            forward_reward_weight,
-            ctrl_cost_weight,
-            contact_cost_weight,
-            healthy_reward,
-            main_body,
-            terminate_when_unhealthy,
-            healthy_z_range,
-            contact_force_range,
-            reset_noise_scale,
-            exclude_current_positions_from_observation,
-            include_cfrc_ext_in_observation,
-            **kwargs,
-        )
-        self._forward_reward_weight = forward_reward_weight
-        self._ctrl_cost_weight = ctrl_cost_weight
-        self._contact_cost_weight = contact_cost_weight
-        self._healthy_reward = healthy_reward
-        self._terminate_when_unhealthy = terminate_when_unhealthy
-        self._healthy_z_range = healthy_z_range
-        self._contact_force_range = contact_force_range
-        self._main_body = main_body
-        self._reset_noise_scale = reset_noise_scale
-        self._exclude_current_positions_from_observation = (
-            exclude_current_positions_from_observation
-        )
-        self._include_cfrc_ext_in_observation = include_cfrc_ext_in_observation
-        super().__init__(
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            **kwargs,
-        )
+        self._init_env(locals())
 
     @property
     def contact_forces(self) -> NDArray[np.float64]:
@@ -183,7 +140,7 @@ class MorphAntEnv(MorphMujocoEnv):
             return False
         min_z, max_z = self._healthy_z_range
         # v5 admits the range's ends ([min, max]); so does this, above the local ground.
-        height = state[2] - state[0] * self._slope
+        height = self._height_above_ground(state[0], state[2])
         return bool(min_z * self._height_scale <= height <= max_z * self._height_scale)
 
     def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:

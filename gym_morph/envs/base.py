@@ -2,13 +2,14 @@
 
 :class:`MorphMujocoEnv` is Gymnasium's ``MujocoEnv`` with three additions: the model is built from
 a design (and an inclined floor), the design can change between episodes at almost no cost
-(:class:`gym_morph.model.DesignWriter`), and the normalized design is appended to the observation.
+(:class:`gym_morph.build.DesignWriter`), and the normalized design is appended to the observation.
 The physics, reward, termination and reset noise of each robot follow its Gymnasium v5 twin; the
 subclasses hold those, line for line.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any
 
@@ -19,17 +20,18 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from gymnasium.spaces import Box
 from numpy.typing import NDArray
 
+from gym_morph.build import DesignWriter, apply_to_spec, make_spec
 from gym_morph.design import DesignLike, DesignSpace
 from gym_morph.envs.design_api import DesignAPI
-from gym_morph.model import DesignWriter, apply_to_spec, make_spec
 from gym_morph.robots import Robot, get_robot
 
 
 class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
 
-    Subclasses set ``robot_name`` and implement ``step``, ``reset_model``, ``_v5_obs_parts`` and
-    ``_v5_reset_info`` as their v5 twin does.
+    Subclasses set ``robot_name``, declare their arguments in a typed signature (Gymnasium style)
+    whose body is ``self._init_env(locals())``, and implement ``step``, ``reset_model``,
+    ``_v5_obs_parts`` and ``_v5_reset_info`` as their v5 twin does.
     """
 
     robot_name: str = ""
@@ -89,6 +91,40 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
             high[v5_size:] = 1.0
         self.observation_space = Box(low=-high, high=high, dtype=np.float64)
 
+    def _init_env(self, arguments: dict[str, Any]) -> None:
+        """Set up a robot env from the ``locals()`` of its ``__init__``, called first thing there.
+
+        The env is pickled by its arguments (as keywords), every robot-specific (v5) argument
+        ``name`` is stored as ``self._name`` as v5 names it, and the arguments common to every
+        robot go to :class:`MorphMujocoEnv`'s own setup.
+
+        Args:
+            arguments: The subclass's ``locals()``: its named arguments, ``self``, and ``kwargs``.
+
+        Raises:
+            TypeError: If ``kwargs`` holds an argument that neither the robot nor
+                :class:`MorphMujocoEnv` (with ``MujocoEnv``'s rendering arguments) takes.
+        """
+        named = {k: v for k, v in arguments.items() if k not in ("self", "__class__", "kwargs")}
+        extra = arguments.get("kwargs", {})
+        # Only ``kwargs`` can hold a stranger: Python has already checked the named arguments.
+        unknown = [k for k in extra if k not in _COMMON_ARGUMENTS]
+        if unknown:
+            plural = "s" if len(unknown) > 1 else ""
+            raise TypeError(
+                f"{type(self).__name__}.__init__() got unexpected keyword argument{plural} "
+                + ", ".join(map(repr, unknown))
+            )
+        everything = {**named, **extra}
+        utils.EzPickle.__init__(self, **everything)
+        common = {}
+        for name, value in everything.items():
+            if name in _COMMON_ARGUMENTS:
+                common[name] = value
+            else:
+                setattr(self, f"_{name}", value)  # before the setup, which builds observations
+        MorphMujocoEnv.__init__(self, **common)
+
     # ----------------------------------------------------------------------- the design API
     @property
     def design_space(self) -> DesignSpace:
@@ -143,9 +179,13 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         raise NotImplementedError
 
+    def _height_above_ground(self, x: float, z: float) -> float:
+        """Height of the point (x, z) above the inclined ground directly below it."""
+        return z - x * self._slope
+
     def _healthy_z(self, z_range: tuple[float, float], z: float, x: float) -> bool:
-        # Height above the local ground, against the range scaled to this design's height.
-        height = z - x * self._slope
+        # v5's exclusive range, against the range scaled to this design's height.
+        height = self._height_above_ground(x, z)
         return z_range[0] * self._height_scale < height < z_range[1] * self._height_scale
 
     def _joint_limit_count(self) -> int:
@@ -213,3 +253,17 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         utils.EzPickle.__setstate__(self, state)
         if design_state is not None:
             self._load_design_state(design_state)
+
+
+def _common_arguments() -> frozenset[str]:
+    # What MorphMujocoEnv.__init__ takes by name, plus MujocoEnv's rendering arguments (all but
+    # the model path and observation space, which the base class sets itself).
+    own = inspect.signature(MorphMujocoEnv.__init__).parameters
+    mujoco_env = inspect.signature(MujocoEnv.__init__).parameters
+    names = {n for n, p in own.items() if p.kind is p.POSITIONAL_OR_KEYWORD}
+    names |= set(mujoco_env) - {"model_path", "observation_space"}
+    return frozenset(names - {"self"})
+
+
+#: The arguments of every Morph env; :meth:`MorphMujocoEnv._init_env` takes the others for v5's.
+_COMMON_ARGUMENTS = _common_arguments()

@@ -32,8 +32,8 @@ class DesignAPI:
     """Per-episode designs for an env.
 
     The env calls :meth:`_init_design` in its constructor, :meth:`_begin_episode` at the start
-    of ``reset()`` (it returns the design to switch to, or None), and :meth:`_info` on every
-    info dict it returns; it implements ``design_space`` and ``_apply_design``.
+    of ``reset()`` (it switches to the episode's design if that is new), and :meth:`_info` on
+    every info dict it returns; it implements ``design_space`` and ``_apply_design``.
     """
 
     _design: NDArray[np.float64]
@@ -95,9 +95,8 @@ class DesignAPI:
         if self._sampler is None:
             self._design_info = {}  # facts describe sampled episodes only; this one is not
         design = self._next_design()
-        if design is not None and design.tobytes() != self._design.tobytes():
-            self._apply_design(design)
-            self._design = design
+        if design is not None:
+            self._switch_design(design)
 
     def _next_design(self) -> NDArray[np.float64] | None:
         if self._sampler is not None:
@@ -110,6 +109,13 @@ class DesignAPI:
             return design
         pending, self._pending = self._pending, None
         return pending
+
+    def _switch_design(self, design: NDArray[np.float64]) -> None:
+        # The body is rewritten only when the design changes (bit for bit), so a fixed design
+        # and an unpickled env at its current design cost nothing.
+        if design.tobytes() != self._design.tobytes():
+            self._apply_design(design)
+            self._design = design
 
     def _info(self, info: dict[str, Any]) -> dict[str, Any]:
         info["design"] = self._design.copy()
@@ -131,10 +137,7 @@ class DesignAPI:
         }
 
     def _load_design_state(self, state: dict[str, Any]) -> None:
-        design = np.array(state["design"])
-        if design.tobytes() != self._design.tobytes():
-            self._apply_design(design)
-            self._design = design
+        self._switch_design(np.array(state["design"]))
         self._pending = state["pending"]
         self._sampler = state["sampler"]
         self._design_info = state["design_info"]

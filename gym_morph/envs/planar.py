@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import utils
 from gymnasium.envs.mujoco.hopper_v5 import DEFAULT_CAMERA_CONFIG as HOPPER_CAMERA_CONFIG
 from gymnasium.envs.mujoco.walker2d_v5 import DEFAULT_CAMERA_CONFIG as WALKER_CAMERA_CONFIG
 from numpy.typing import NDArray
@@ -16,28 +15,6 @@ from gym_morph.envs.base import MorphMujocoEnv
 
 class _PlanarMorphEnv(MorphMujocoEnv):
     """Step, observation and reset of Hopper-v5 and Walker2d-v5, which share this code."""
-
-    def _init_planar(
-        self,
-        forward_reward_weight: float,
-        ctrl_cost_weight: float,
-        healthy_reward: float,
-        terminate_when_unhealthy: bool,
-        healthy_z_range: tuple[float, float],
-        healthy_angle_range: tuple[float, float],
-        reset_noise_scale: float,
-        exclude_current_positions_from_observation: bool,
-    ) -> None:
-        self._forward_reward_weight = forward_reward_weight
-        self._ctrl_cost_weight = ctrl_cost_weight
-        self._healthy_reward = healthy_reward
-        self._terminate_when_unhealthy = terminate_when_unhealthy
-        self._healthy_z_range = healthy_z_range
-        self._healthy_angle_range = healthy_angle_range
-        self._reset_noise_scale = reset_noise_scale
-        self._exclude_current_positions_from_observation = (
-            exclude_current_positions_from_observation
-        )
 
     @property
     def is_healthy(self) -> bool:
@@ -188,45 +165,7 @@ class MorphHopperEnv(_PlanarMorphEnv):
         exclude_current_positions_from_observation: bool = True,
         **kwargs: Any,
     ) -> None:
-        utils.EzPickle.__init__(
-            self,
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            forward_reward_weight,
-            ctrl_cost_weight,
-            healthy_reward,
-            terminate_when_unhealthy,
-            healthy_state_range,
-            healthy_z_range,
-            healthy_angle_range,
-            reset_noise_scale,
-            exclude_current_positions_from_observation,
-            **kwargs,
-        )
-        self._healthy_state_range = healthy_state_range
-        self._init_planar(
-            forward_reward_weight,
-            ctrl_cost_weight,
-            healthy_reward,
-            terminate_when_unhealthy,
-            healthy_z_range,
-            healthy_angle_range,
-            reset_noise_scale,
-            exclude_current_positions_from_observation,
-        )
-        super().__init__(
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            **kwargs,
-        )
+        self._init_env(locals())
 
     def _healthy_state(self) -> bool:
         state = self.state_vector()[2:]
@@ -316,40 +255,4 @@ class MorphWalkerEnv(_PlanarMorphEnv):
         exclude_current_positions_from_observation: bool = True,
         **kwargs: Any,
     ) -> None:
-        utils.EzPickle.__init__(
-            self,
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            forward_reward_weight,
-            ctrl_cost_weight,
-            healthy_reward,
-            terminate_when_unhealthy,
-            healthy_z_range,
-            healthy_angle_range,
-            reset_noise_scale,
-            exclude_current_positions_from_observation,
-            **kwargs,
-        )
-        self._init_planar(
-            forward_reward_weight,
-            ctrl_cost_weight,
-            healthy_reward,
-            terminate_when_unhealthy,
-            healthy_z_range,
-            healthy_angle_range,
-            reset_noise_scale,
-            exclude_current_positions_from_observation,
-        )
-        super().__init__(
-            design,
-            incline_deg,
-            design_in_obs,
-            joint_limit_cost_weight,
-            frame_skip,
-            default_camera_config,
-            **kwargs,
-        )
+        self._init_env(locals())

@@ -13,10 +13,11 @@ ENV = "Synthetic-v0"  # never made: the synthetic trials do not touch an env
 
 
 def synthetic(method, out, trial_fn=quadratic_trial, **kwargs):
+    """The baseline's final.json record."""
     kwargs.setdefault("executor", LocalExecutor(2))
     return run_baseline(
         method, ENV, 1000, seed=0, out=str(out), trial_fn=trial_fn, space=SPACE, **kwargs
-    )
+    ).to_dict()
 
 
 def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):

@@ -8,9 +8,9 @@ import pytest
 
 import codesign
 from baselines import cli, load_runs, markdown_table, plot, train_fixed_design
-from codesign.runner import FINAL_KEYS
-from tests.codesign.test_callback import TOY
+from codesign.rundir import FINAL_KEYS
 from tests.codesign.toy import ENV_ID as TOY_ID
+from tests.codesign.toy import TOY
 
 SMALL = ["--n-envs", "2", "--eval-episodes", "2"]
 
@@ -27,6 +27,7 @@ def test_fixed_design_trainer_uses_the_design_and_the_protocol(tmp_path):
         n_envs=2,
         eval_episodes=3,
     )
+    record = record.to_dict()
     assert tuple(record)[: len(FINAL_KEYS)] == FINAL_KEYS
     assert record["method"] == "random" and record["seed"] == 3
     assert record["design"]["leg_length"] == 0.7 and record["design"]["foot_radius"] == 0.08

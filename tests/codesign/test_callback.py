@@ -8,22 +8,7 @@ import pytest
 
 import codesign
 from codesign.distribution import DesignDistribution
-from tests.codesign.toy import ENV_ID, LENGTH, SPACE, U_BEST
-
-TOY = dict(
-    n_envs=4,
-    n_steps=64,
-    batch_size=128,
-    n_epochs=2,
-    n_components=4,
-    design_optim={"lr": 0.05},
-    prune_designs=8,
-    histogram_every=8192,
-    histogram_designs=10,
-    eval_episodes=4,
-    schedule={"prune_at": (0.3, 0.5)},
-)
-TOTAL = 24576
+from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST
 
 
 @pytest.fixture(scope="module")

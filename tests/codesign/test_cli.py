@@ -1,4 +1,4 @@
-"""The runner and the ``codesign`` command: files, bad input, interruption and resumption."""
+"""Training and the ``codesign`` command: files, bad input, interruption and resumption."""
 
 import json
 import os
@@ -8,31 +8,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import codesign
 from codesign import cli
-from codesign.runner import FINAL_KEYS, read_progress
-from tests.codesign.test_callback import TOTAL, TOY
-from tests.codesign.toy import ENV_ID
-
-HOPPER = [
-    "--n-envs",
-    "2",
-    "--prune-designs",
-    "2",
-    "--histogram-every",
-    "2048",
-    "--histogram-designs",
-    "2",
-    "--eval-episodes",
-    "2",
-]
+from codesign.rundir import FINAL_KEYS, RunDir
+from tests.codesign.toy import ENV_ID, TOTAL, TOY
 
 
-@pytest.fixture(scope="module")
-def hopper_run(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("cli") / "hop")
-    code = cli.main(
-        ["train", "MorphHopper-v0", "--timesteps", "5120", "--seed", "0", "--out", out, *HOPPER]
-    )
-    return code, out
+def read_progress(run_dir):
+    return RunDir(run_dir).progress()
 
 
 def test_cli_run_writes_every_file(hopper_run, capsys):
@@ -85,10 +66,10 @@ def test_cli_eval_re_evaluates_a_finished_run(hopper_run, capsys):
     assert report["episodes"] == 3 and report["timesteps_eval"] > 0
 
 
-def test_existing_run_directory_is_refused_untouched(hopper_run, capsys):
+def test_existing_run_directory_is_refused_untouched(hopper_run, hopper_flags, capsys):
     _, out = hopper_run
     before = {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
-    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--out", out, *HOPPER])
+    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--out", out, *hopper_flags])
     assert code == 2
     assert "already exists" in capsys.readouterr().err
     assert before == {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
@@ -156,3 +137,36 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         codesign.train(ENV_ID, TOTAL, out=out, resume=True)
     with pytest.raises(ValueError, match="same env id and --timesteps"):
         codesign.train(ENV_ID, TOTAL * 2, out=out, resume=True)
+
+
+def test_every_preset_field_is_a_flag():
+    import dataclasses
+
+    from codesign.presets import Preset
+
+    parser = cli._parser()
+    args = parser.parse_args(
+        ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", "x", "--n-steps", "128"]
+        + ["--learning-rate", "1e-4", "--no-lr-decay", "--net-arch", "[64, 64]"]
+        + ["--schedule", '{"warmup": 0.05}', "--histogram-every", "2.5e5", "--init", "default"]
+    )
+    assert cli.preset_overrides(args) == {
+        "n_steps": 128,
+        "learning_rate": 1e-4,
+        "lr_decay": False,
+        "net_arch": [64, 64],
+        "schedule": {"warmup": 0.05},
+        "histogram_every": 250000,
+        "init": "default",
+    }
+    flags = {a.dest for a in parser._subparsers._group_actions[0].choices["train"]._actions}
+    assert {f.name for f in dataclasses.fields(Preset)} - flags == {"name"}
+
+
+def test_a_resumed_run_refuses_other_settings(tmp_path):
+    out = str(tmp_path / "run")
+    with pytest.raises(KeyboardInterrupt):
+        codesign.train(ENV_ID, TOTAL, out=out, callbacks=lambda cd: [Interrupt(5000)], **TOY)
+    with pytest.raises(ValueError, match=r"\['n_steps'\] differ"):
+        codesign.train(ENV_ID, TOTAL, out=out, resume=True, n_steps=32)
+    assert not os.path.exists(os.path.join(out, "final.json"))

@@ -128,3 +128,20 @@ def test_adam_clips_the_gradient_and_resets():
     assert adam.t == 0 and not adam.m.any()
     adam.load_dict(state)
     assert adam.t == 1 and adam.m.any()
+
+
+def test_component_samples_and_their_designs():
+    from tests.codesign.toy import SPACE
+
+    dist = DesignDistribution(2, 3, rng=np.random.default_rng(0))
+    us = dist.sample_component(1, 4000, np.random.default_rng(1))
+    assert us.shape == (4000, 2)
+    assert np.allclose(us.mean(axis=0), dist.means[1], atol=0.03)
+    assert np.allclose(us.std(axis=0), dist.stds[1], rtol=0.05)
+    designs = SPACE.from_unit(us)
+    assert np.all((designs >= SPACE.low) & (designs <= SPACE.high))
+    assert np.allclose(SPACE.from_unit([0.3, 7.0]), SPACE.denormalize([0.3, 1.0]))
+    assert np.allclose(SPACE.unit_scale, (SPACE.high - SPACE.low) / 2)
+    dist.alive[2] = False
+    with pytest.raises(ValueError, match="not an alive component"):
+        dist.sample_component(2, 1, np.random.default_rng(0))

@@ -7,10 +7,9 @@ import pytest
 from PIL import Image
 
 from codesign import cli, plots
-from tests.codesign.test_cli import hopper_run  # noqa: F401  (the tiny CLI run)
 
 
-def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):  # noqa: F811
+def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):
     _, out = hopper_run
     for name, draw in (
         ("hist", plots.plot_reward_histograms),
@@ -28,7 +27,7 @@ def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):  # noqa: F811
         plots.plot_reward_histograms(str(tmp_path))
 
 
-def test_render_writes_a_video_and_a_filmstrip(hopper_run, tmp_path, capsys):  # noqa: F811
+def test_render_writes_a_video_and_a_filmstrip(hopper_run, tmp_path, capsys):
     _, out = hopper_run
     video, strip = str(tmp_path / "gait.mp4"), str(tmp_path / "gait.png")
     assert (

@@ -78,3 +78,20 @@ def test_unknown_settings_list_the_valid_ones():
     changed = get_preset("default").replace(schedule={"warmup": 0.2}, design_optim={"lr": 0.1})
     assert changed.schedule.warmup == 0.2 and changed.schedule.prune_at == (0.2, 0.3, 0.4)
     assert changed.design_optim.lr == 0.1
+
+
+def test_a_saved_preset_reads_back_as_itself():
+    import json
+
+    from codesign.presets import Preset, resolve_settings
+
+    for preset in PRESETS.values():
+        saved = json.loads(json.dumps(preset.to_dict()))  # as config.json holds it
+        assert Preset.from_dict(saved) == preset
+        assert resolve_settings(saved) == preset
+    changed = resolve_settings("paper", n_envs=4, eval_episodes=None, net_arch=[64, 64])
+    assert changed.n_envs == 4 and changed.eval_episodes == 100 and changed.net_arch == (64, 64)
+    with pytest.raises(ValueError, match="unknown Schedule setting"):
+        resolve_settings("default", schedule={"warmpu": 0.2})
+    with pytest.raises(ValueError, match="n_envs=0"):
+        resolve_settings("default", n_envs=0)

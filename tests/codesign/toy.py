@@ -17,6 +17,23 @@ U_BEST = np.array([0.6, -0.5])
 LENGTH = 8
 ENV_ID = "tests.codesign.toy:ToyDesign-v0"
 
+#: Settings of a small co-design run on the toy env (a few seconds).
+TOY = dict(
+    n_envs=4,
+    n_steps=64,
+    batch_size=128,
+    n_epochs=2,
+    n_components=4,
+    design_optim={"lr": 0.05},
+    prune_designs=8,
+    histogram_every=8192,
+    histogram_designs=10,
+    eval_episodes=4,
+    schedule={"prune_at": (0.3, 0.5)},
+)
+#: Its budget.
+TOTAL = 24576
+
 
 class ToyDesignEnv(DesignAPI, gym.Env):
     """See the module docstring."""

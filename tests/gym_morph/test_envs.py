@@ -352,6 +352,7 @@ def test_extreme_designs_run_1000_random_steps_without_nan(env_id, which):
     assert truncated
 
 
+@pytest.mark.usefixtures("mujoco_log_in_tmp")
 def test_an_unstable_simulation_ends_the_episode_instead_of_raising():
     env = gym.make("MorphHopper-v0")
     env.reset(seed=0)
@@ -373,8 +374,13 @@ def test_joint_limit_cost_counts_joints_at_their_limits():
     assert u._joint_limit_count() >= 1
     _, reward, _, _, info = env.step(np.zeros(3, np.float32))
     assert info["reward_joint_limit"] == pytest.approx(-0.2 * u._joint_limit_count())
-    assert gym.make("MorphHopper-v0").reset(seed=0) is not None
-    _, _, _, _, info = gym.make("MorphHopper-v0").unwrapped.step(np.zeros(3, np.float32))
+    # Off by default: the same joints at their limits cost nothing.
+    default = gym.make("MorphHopper-v0")
+    obs, _ = default.reset(seed=0)
+    assert obs.shape == default.observation_space.shape and np.isfinite(obs).all()
+    default.unwrapped.set_state(qpos, np.zeros(u.model.nv))
+    _, _, _, _, info = default.step(np.zeros(3, np.float32))
+    assert default.unwrapped._joint_limit_count() >= 1
     assert info["reward_joint_limit"] == 0.0
 
 

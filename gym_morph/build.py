@@ -1,10 +1,11 @@
-"""Models from designs: a full ``MjSpec`` compile, and a fast in-place writer that equals it.
+"""Building MuJoCo models from designs: a full ``MjSpec`` compile, and the in-place
+:class:`DesignWriter` that equals it.
 
 A full compile costs about 1.3-2 ms here, as much as a whole episode of an untrained Hopper, so
 the envs change body with :class:`DesignWriter`: it writes the design's geometry into the live
 ``MjModel`` and recomputes, with MuJoCo's own formulas, everything the compiler derives from it
 (geom masses and inertias, body inertial frames, bounding spheres and boxes, model statistics),
-then calls ``mj_setConst`` for the rest. ``tests/gym_morph/test_model.py`` proves that every model
+then calls ``mj_setConst`` for the rest. ``tests/gym_morph/test_build.py`` proves that every model
 array equals a fresh compile of the same design and that trajectories are identical.
 """
 
@@ -127,7 +128,7 @@ class DesignWriter:
             raise ValueError(
                 f"this model was not compiled from the {robot.name} XML: it has "
                 + ", ".join(f"{n}={getattr(model, n)}" for n in sizes)
-                + "; compile it with gym_morph.model.compile_design(robot, design)"
+                + "; compile it with gym_morph.build.compile_design(robot, design)"
             )
         self.model = model
         self.robot = robot

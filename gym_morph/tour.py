@@ -1,4 +1,4 @@
-"""``python -m gym_morph.demo``: a tour of the Morph envs with random bodies (``make demo``).
+"""``python -m gym_morph.tour``: a tour of the Morph envs with random bodies (``make tour``).
 
 For every registered env it samples a few random designs, runs random actions on each with a
 new body per episode, renders one frame of each env, and prints a summary. Frames go to
@@ -34,7 +34,9 @@ def tour(env_id: str, episodes: int, rng: np.random.Generator, out_dir: str) -> 
             total += reward
             steps += 1
             done = terminated or truncated
-            if episode == 0 and steps == 10:
+            # Frame of step 10 of the first episode, or of its last step if it ends sooner
+            # (a random Walker falls in about 20 steps, some bodies sooner).
+            if episode == 0 and (steps == 10 or (done and steps < 10)):
                 iio.imwrite(frame_path, env.render())
         returns.append(total)
         lengths.append(steps)

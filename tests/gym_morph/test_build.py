@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from gym_morph.model import DesignWriter, compile_design, model_differences
+from gym_morph.build import DesignWriter, compile_design, model_differences
 from gym_morph.robots import get_robot
 
 ROBOTS = ["Hopper", "Walker", "Ant"]
