@@ -15,7 +15,9 @@ parameters'):
   the end of the link they hang from;
 - the foot scales about the ankle and keeps its back/front split;
 - radii are set directly; masses and inertias follow from the geometry and the density;
-- the root is placed so that the robot keeps the default model's ground clearance.
+- the root is placed so that the robot keeps the default model's ground clearance; for the Ant,
+  also with its ankles at the far end of their range, where v5's initial pose (ankles at 0,
+  outside their 30-70 degree range) swings them within its first steps.
 """
 
 from __future__ import annotations
@@ -248,10 +250,15 @@ class Ant(Robot):
         names = ["torso_radius"]
         default = [self._torso_geom.size[0]]
         self._legs = []
+        # sin of the steepest angle each leg's ankle joint admits (70 degrees in v5).
+        self._ankle_sin: list[float] = []
         for k, leg_name in enumerate(self.leg_bodies, start=1):
             body = self._body(leg_name)
             segments = []
             for segment in self._segments:
+                if segment == "ankle":
+                    low, high = self.model.jnt_range[body.joints[0].id]
+                    self._ankle_sin.append(math.sin(max(abs(low), abs(high))))
                 geom = body.geoms[0]
                 fromto = self._vec(geom.fromto)
                 axis = [fromto[3 + k] - fromto[k] for k in range(3)]
@@ -269,7 +276,17 @@ class Ant(Robot):
                 default += [length, geom.size[0]]
                 body = child
             self._legs.append(segments)
-        return DesignSpace.scaled(names, default)
+        space = DesignSpace.scaled(names, default)
+        self._ankles = [space.index(f"leg{k}_ankle_length") for k in range(1, 5)]
+        self._ankle_reach_default = self._ankle_reach(space.default)
+        return space
+
+    def _ankle_reach(self, x: NDArray[np.float64]) -> float:
+        # Depth of the lowest ankle tip below the torso centre when every ankle is at the far
+        # end of its range (the hip segments and upper legs stay level: their joints turn about
+        # z), radius included.
+        xs = x.tolist()
+        return max(xs[i] * sin + xs[i + 1] for i, sin in zip(self._ankles, self._ankle_sin))
 
     def _geometry(self, x: NDArray[np.float64]) -> Geometry:
         default = self.design_space.default
@@ -277,8 +294,13 @@ class Ant(Robot):
         xs = x.tolist()
         g = Geometry()
         # At qpos0 the legs lie flat through the torso centre: the lowest point is the widest
-        # of the torso sphere and the capsules, below the centre.
-        d_height = float(np.max(x[0::2]) - np.max(default[0::2]))
+        # of the torso sphere and the capsules, below the centre. The ankles then swing into
+        # their range at once, overshooting to its far end; long ankles would strike the floor
+        # and throw the body upwards (up to 5 times its starting height, far above the healthy
+        # range), so the root also keeps the default's clearance for the ankles at that end.
+        # Both changes are exactly 0 at the default design, which stays v5's.
+        d_flat = float(np.max(x[0::2]) - np.max(default[0::2]))
+        d_height = max(d_flat, self._ankle_reach(x) - self._ankle_reach_default)
         g.body_pos[self.root_id] = _shifted(self._torso_pos, 2, d_height)
         g.root_height = self._torso_pos[2] + d_height
         g.geom_size[self._torso_geom.id] = [xs[0], 0.0, 0.0]

@@ -58,7 +58,11 @@ class MorphAntEnv(MorphMujocoEnv):
 
     Each capsule grows along its axis from its start; the next segment and its joint move with
     its end. Masses and inertias follow the geometry (density 5). The torso starts as high above
-    the floor as the widest of its sphere and capsules requires to keep v5's clearance.
+    the floor as the wider of two clearances of v5's requires: the widest of its sphere and
+    capsules with the legs flat (v5's initial pose), and the lowest ankle tip with every ankle at
+    the far end of its range, where the ankles swing within the first steps (v5's initial ankle
+    angle, 0, lies outside their 30-70 degree range). Without the second, long ankles strike the
+    floor and throw the body far above its healthy range at zero action.
 
     ## Action Space
     ``Box(-1, 1, (8,), float32)``: hip and ankle torques (gear 150), in v5's actuator order.
@@ -98,7 +102,8 @@ class MorphAntEnv(MorphMujocoEnv):
     ``include_cfrc_ext_in_observation``, plus ``MujocoEnv``'s rendering arguments.
 
     ## Version History
-    - v0: initial version, on the physics and reward of Ant-v5.
+    - v0: initial version, on the physics and reward of Ant-v5. Since gym-morph 0.2 the start
+      height also keeps the ankles' clearance (the default design is unchanged).
     """
 
     robot_name = "Ant"

@@ -153,7 +153,17 @@ def test_start_keeps_default_ground_clearance(robot, incline):
         mujoco.mj_forward(model, data)
         assert data.ncon == 0, f"{robot} {name} touches the ground at reset"
         lowest = min(_lowest_point(model, data, g) for g in range(1, model.ngeom))
-        assert lowest == pytest.approx(clearance, abs=1e-9), name
+        if robot != "Ant":
+            assert lowest == pytest.approx(clearance, abs=1e-9), name
+            continue
+        # The Ant keeps both of the default's clearances, flat (0.5 m) and with its ankles at
+        # the far end of their range (where they swing at the start); the tighter one binds.
+        swung = data.qpos[2] - r._ankle_reach(r.design_space.validate(x))
+        margins = (lowest - clearance, swung - (_ANT_DEFAULT_HEIGHT - r._ankle_reach_default))
+        assert min(margins) == pytest.approx(0.0, abs=1e-9), name
+
+
+_ANT_DEFAULT_HEIGHT = 0.75  # the torso's starting height in Ant-v5, metres
 
 
 def _lowest_point(model, data, g):

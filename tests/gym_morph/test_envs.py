@@ -280,6 +280,30 @@ def test_incline_health_is_measured_above_the_local_ground():
         assert u.is_healthy == healthy, env_id
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_design_in_bounds_starts_healthy(env_id):
+    # An honest design landscape: at zero action no body in the box ends its episode within
+    # 20 steps (a long-legged Ant used to be thrown above its healthy range by the swing of its
+    # ankles into their joint range). Random designs, the all-low and all-high corners, and
+    # random corners.
+    env = gym.make(env_id)
+    space = env.unwrapped.design_space
+    rng = np.random.default_rng(7)
+    designs = [space.low, space.high] + [space.sample(rng) for _ in range(60)]
+    designs += [np.where(rng.random(space.dim) < 0.5, space.low, space.high) for _ in range(30)]
+    ended = []
+    for k, design in enumerate(designs):
+        env.unwrapped.set_design(design)
+        env.reset(seed=k)
+        for t in range(20):
+            _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+            if terminated or truncated:
+                ended.append((k, t))
+                break
+    env.close()
+    assert ended == []
+
+
 @pytest.mark.parametrize("which", ["low", "high"])
 @pytest.mark.parametrize("env_id", LEVEL_IDS)
 def test_short_and_tall_designs_are_not_terminated_at_reset(env_id, which):
