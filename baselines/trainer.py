@@ -10,12 +10,11 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import numpy as np
 import torch
 from stable_baselines3.common.logger import configure
 
 from codesign.envs import TORCH_THREADS, check_design_env, make_vec_env
-from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, evaluate_design
+from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, final_scores
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
 from codesign.rundir import RunDir, RunResult, make_config
 from codesign.training import build_ppo
@@ -79,9 +78,7 @@ def train_fixed_design(
             run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
             model.set_logger(configure(run.path, ["csv"]))
         model.learn(int(total_timesteps))
-        returns, lengths = evaluate_design(
-            model, env_id, x, settings.eval_episodes, eval_envs, seed + FINAL_EVAL_SEED_OFFSET
-        )
+        scores = final_scores(model, env_id, x, settings, eval_envs, seed + FINAL_EVAL_SEED_OFFSET)
     finally:
         venv.close()
     result = RunResult(
@@ -89,12 +86,14 @@ def train_fixed_design(
         method=method,
         seed=seed,
         design=space.as_dict(x),
-        return_mean=float(np.mean(returns)),
-        return_std=float(np.std(returns)),
+        return_mean=scores["return_mean"],
+        return_std=scores["return_std"],
         eval_episodes=settings.eval_episodes,
         timesteps_train=int(model.num_timesteps),
-        timesteps_eval=int(lengths.sum()),
+        timesteps_eval=scores["timesteps_eval"],
         wall_time_s=time.perf_counter() - start,
+        stochastic_return_mean=scores["stochastic_return_mean"],
+        stochastic_return_std=scores["stochastic_return_std"],
         extra=dict(extra or {}),
         run_dir=out,
     )

@@ -7,7 +7,7 @@ PPO trains one policy on every body; this callback owns the design distribution 
   new body at every reset and reports it, with the mixture component and the unclipped sample,
   in its step infos;
 - it pairs every finished episode's raw return (Monitor's) with the design info of that same
-  episode, and after each PPO update of the design phase takes one REINFORCE-Adam step;
+  episode, and as soon as ``design_batch`` of them are in takes one REINFORCE-Adam step;
 - at the scheduled points it scores each alive component on designs drawn from it, run on
   separate evaluation envs, and drops the worse half;
 - in the fine-tuning phase it fixes every env to the mode design;
@@ -28,15 +28,32 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from codesign.distribution import Adam, AdamConfig, DesignDistribution, MixtureSampler
-from codesign.evaluation import EVAL_ENVS, EpisodeRunner, policy_actor
+from codesign.distribution import (
+    Adam,
+    AdamConfig,
+    DesignDistribution,
+    FixedSample,
+    MixtureSampler,
+)
+from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_ENVS, EpisodeRunner, policy_actor
 from codesign.presets import Schedule
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
 
+#: Budget-scaled pruning (``prune_designs=None``) scores each alive component with at least
+#: this many designs, and at most the paper's 100.
+PRUNE_DESIGNS_MIN = 3
+PRUNE_DESIGNS_MAX = 100
+
 
 class CoDesignCallback(BaseCallback):
-    """Learns the design distribution while PPO learns the policy.
+    """Learns the design distribution while PPO (or any SB3 learner) learns the policy.
+
+    Design updates are triggered by finished episodes, counted in ``_on_step``: as soon as
+    ``design_batch`` episodes of alive components are in, one REINFORCE-Adam step is taken
+    (episodes accumulate across rollouts). With ``design_per_rollout`` it follows the reference
+    instead: one design per env per rollout, the mean return of its episodes one sample, one
+    update per rollout. Pruning, phase changes and histograms follow the step count.
 
     Args:
         distribution: The mixture to learn (modified in place).
@@ -44,14 +61,25 @@ class CoDesignCallback(BaseCallback):
         total_timesteps: The training budget T that the schedule's fractions refer to.
         make_eval_env: Builds one evaluation env (same id as training, no SB3 wrappers).
         schedule: Budget fractions of warm-up, pruning points and fine-tuning.
-        design_optim: Adam settings for the distribution.
-        prune_designs: Designs per alive component when pruning (the paper's 100).
+        design_optim: Adam settings for the distribution; ``lr=None`` is the step-size rule
+            (:meth:`design_lr`).
+        design_batch: Finished episodes per design update (with ``design_per_rollout``: designs).
+        design_per_rollout: The reference's batches: one design per env per rollout.
+        prune_designs: Designs per alive component when pruning (the paper's 100); None scales
+            them with the budget: ``prune_budget`` of T over all prunings.
+        prune_budget: Fraction of T that budget-scaled pruning may spend.
         histogram_every: Steps between reward-histogram samples; 0 records none.
         histogram_designs: Designs per histogram sample (the paper's 100).
         eval_envs: Evaluation envs stepped in lockstep.
+        eval_deterministic: The protocol's action mode, for pruning and histograms.
         run_dir: Where ``design_history.jsonl`` and ``histograms.jsonl`` go; None writes nothing.
-        seed: Seeds the evaluation episodes.
+        seed: Seeds the evaluation episodes (and the per-rollout designs).
         verbose: SB3 verbosity.
+
+    Attributes:
+        return_permutation: For measurement only: when set to a generator, the returns of every
+            design batch are permuted at random before the update (a null that keeps
+            everything but the signal; ``benchmarks/design_signal.py`` uses it).
     """
 
     def __init__(
@@ -62,10 +90,14 @@ class CoDesignCallback(BaseCallback):
         make_eval_env: Callable[[], gym.Env],
         schedule: Schedule = Schedule(),
         design_optim: AdamConfig = AdamConfig(),
-        prune_designs: int = 100,
+        design_batch: int = 1,
+        design_per_rollout: bool = False,
+        prune_designs: int | None = 100,
+        prune_budget: float = 0.03,
         histogram_every: int = 0,
         histogram_designs: int = 100,
         eval_envs: int = EVAL_ENVS,
+        eval_deterministic: bool = EVAL_DETERMINISTIC,
         run_dir: str | RunDir | None = None,
         seed: int = 0,
         verbose: int = 0,
@@ -76,27 +108,45 @@ class CoDesignCallback(BaseCallback):
                 f"the distribution has {distribution.dim} dimensions, "
                 f"the design space {design_space.dim}"
             )
+        if design_batch < 1:
+            raise ValueError(f"design_batch={design_batch} must be >= 1")
         self.distribution = distribution
         self.design_space = design_space
         self.total_timesteps = int(total_timesteps)
         self.make_eval_env = make_eval_env
         self.schedule = schedule
         self.optimizer = Adam(design_optim, distribution.params.shape)
+        self.design_batch = int(design_batch)
+        self.design_per_rollout = design_per_rollout
         self.prune_designs = prune_designs
+        self.prune_budget = prune_budget
         self.histogram_every = histogram_every
         self.histogram_designs = histogram_designs
         self.eval_envs = eval_envs
+        self.eval_deterministic = eval_deterministic
         self.run_dir = None if run_dir is None else RunDir(run_dir)
         self.rng = np.random.default_rng(seed)
+        self.return_permutation: np.random.Generator | None = None
         # Progress, saved in checkpoints.
         self.eval_timesteps = 0
         self.design_updates = 0
         self.prunes_done = 0
         self.finetuning = False
         self.next_histogram = 0 if histogram_every else None
+        # Finished design-phase episodes not yet used: (u, component, return).
         self._episodes: list[tuple[np.ndarray, int, float]] = []
+        # Accounting of design-phase episodes: collected = used + dropped + pending.
+        self.episodes_collected = 0
+        self.episodes_used = 0
+        self.episodes_dropped = 0
+        # Updates so far in the current interval between phase changes (for the lr rule).
+        self._interval = -1
+        self._interval_updates = 0
         self._runner: EpisodeRunner | None = None
         self.last_stats: dict[str, float] = {}
+        # With design_per_rollout: the designs of the current rollout, whose last episode (begun
+        # before the next designs are installed) may still be running.
+        self._installed: set[bytes] = set()
 
     # ------------------------------------------------------------------------------ envs
     def install(self, vec_env) -> None:
@@ -107,6 +157,15 @@ class CoDesignCallback(BaseCallback):
         """
         if self.finetuning:
             vec_env.env_method("set_design", self.final_design())
+        elif self.design_per_rollout:
+            # One draw per env, kept for the whole rollout (the reference's semantics).
+            self._installed = set()
+            for i in range(vec_env.num_envs):
+                u, component = self.distribution.sample(self.rng)
+                design = self.design_space.from_unit(u)
+                fixed = FixedSample(design, {"component": component, "u": u})
+                self._installed.add(np.asarray(u).tobytes())
+                vec_env.env_method("set_design_sampler", fixed, indices=[i])
         else:
             vec_env.env_method(
                 "set_design_sampler", MixtureSampler(self.distribution, self.design_space)
@@ -116,6 +175,11 @@ class CoDesignCallback(BaseCallback):
         """The mode of the distribution, in physical units."""
         return self.design_space.denormalize(self.distribution.mode())
 
+    @property
+    def pending_episodes(self) -> int:
+        """Finished design-phase episodes waiting for the next design update."""
+        return len(self._episodes)
+
     # ----------------------------------------------------------------------------- hooks
     def _on_training_start(self) -> None:
         self.install(self.training_env)
@@ -123,27 +187,34 @@ class CoDesignCallback(BaseCallback):
             self._record("init")
 
     def _on_step(self) -> bool:
-        dones, infos = self.locals["dones"], self.locals["infos"]
-        for done, info in zip(dones, infos):
+        designing = not self.finetuning and self._phase() == "design"
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
             if not done:
                 continue
             episode, facts = info.get("episode"), info.get("design_info")
             if episode is None or facts is None or "component" not in facts:
                 continue  # fine-tuning episodes, or an env without a sampler
-            self._episodes.append(
-                (np.asarray(facts["u"]), int(facts["component"]), float(episode["r"]))
-            )
+            if designing:
+                self._episodes.append(
+                    (np.asarray(facts["u"]), int(facts["component"]), float(episode["r"]))
+                )
+                self.episodes_collected += 1
+        if designing and not self.design_per_rollout and self._batch_ready():
+            self._update()
+            self.install(self.training_env)
         return True
 
     def _on_rollout_start(self) -> None:
-        # Called before every rollout, so after every PPO update but the first: the design
-        # update follows the policy update, as in the reference.
+        # Called before every rollout: after every PPO update but the first (for an off-policy
+        # learner, every few steps). Phase changes, pruning and histograms follow the step
+        # count; with ``design_per_rollout`` the design update follows the policy update, as
+        # in the reference.
         t = self.num_timesteps
-        phase = self.schedule.phase(t, self.total_timesteps)
-        changed = False
-        if phase == "design" and self._episodes and not self.finetuning:
-            self._update()
-            changed = True
+        phase = self._phase()
+        changed = self.design_per_rollout
+        if self.design_per_rollout and phase == "design" and not self.finetuning:
+            if self._batch_ready():
+                self._update()
         while (
             self.prunes_done < len(self.schedule.prune_at)
             and t >= self.schedule.prune_at[self.prunes_done] * self.total_timesteps
@@ -153,11 +224,11 @@ class CoDesignCallback(BaseCallback):
             changed = True
         if phase == "finetune" and not self.finetuning:
             self.finetuning = True
+            self._drop(len(self._episodes))
             self._record("finetune")
             changed = True
         if changed:
             self.install(self.training_env)
-        self._episodes.clear()  # warm-up episodes, and those of the old distribution
         if self.next_histogram is not None and t >= self.next_histogram:
             self._histogram()
             self.next_histogram = (t // self.histogram_every + 1) * self.histogram_every
@@ -169,37 +240,145 @@ class CoDesignCallback(BaseCallback):
             self._runner = None
 
     # ---------------------------------------------------------------------------- the work
-    def _design_lr(self) -> float:
+    def _phase(self) -> str:
+        return self.schedule.phase(self.num_timesteps, self.total_timesteps)
+
+    def _batch(self) -> tuple[list[tuple[np.ndarray, int, float]], list[int]]:
+        """The samples of the next update and the pending episodes they consume.
+
+        A sample is an episode or, per rollout, a design with the mean return of its episodes;
+        a design of the rollout in progress is not complete yet (its env's current episode,
+        begun before the rollout's designs were installed, ends with it later).
+        """
+        if not self.design_per_rollout:
+            alive = [e for e in self._episodes if self.distribution.alive[e[1]]]
+            return alive, list(range(len(self._episodes)))
+        groups: dict[bytes, list[int]] = {}
+        for i, (u, _, _) in enumerate(self._episodes):
+            groups.setdefault(u.tobytes(), []).append(i)
+        samples, consumed = [], []
+        for key, members in groups.items():
+            if key in self._installed:
+                continue
+            consumed += members
+            u, c, _ = self._episodes[members[0]]
+            if self.distribution.alive[c]:
+                samples.append((u, c, float(np.mean([self._episodes[i][2] for i in members]))))
+        return samples, consumed
+
+    def _batch_ready(self) -> bool:
+        if len(self._episodes) < self.design_batch:
+            return False
+        return len(self._batch()[0]) >= self.design_batch
+
+    def _drop(self, n: int) -> None:
+        self.episodes_dropped += n
+        del self._episodes[:n]
+
+    def _boundaries(self) -> list[float]:
+        s, total = self.schedule, self.total_timesteps
+        return [f * total for f in (s.warmup, *s.prune_at, 1.0 - s.finetune)]
+
+    def design_lr(self) -> float:
+        """The design learning rate of the next update.
+
+        With a fixed ``design_optim.lr`` it is that rate (decayed linearly to 0 over the design
+        phase with ``linear_decay``, as the reference). With ``lr=None`` it is the step-size
+        rule: an Adam step moves a parameter by about the learning rate, so a mean can travel
+        about ``lr x N`` in ``N`` updates; the rule sets ``lr = travel x w / N``, where ``w`` is
+        the alive components' mean standard deviation (their width, normalized units) and ``N``
+        the number of updates expected between the last phase change (end of warm-up, a
+        pruning) and the next one, estimated from the rate of updates since the last change.
+        Every component's mean can then travel ``travel`` of its own width before the next
+        pruning, at any budget.
+        """
         config = self.optimizer.config
-        if not config.linear_decay:
-            return config.lr
-        start = self.schedule.warmup * self.total_timesteps
-        end = (1.0 - self.schedule.finetune) * self.total_timesteps
-        remaining = (end - self.num_timesteps) / max(1.0, end - start)
-        return config.lr * min(1.0, max(0.0, remaining))
+        t = float(self.num_timesteps)
+        if config.lr is not None:
+            if not config.linear_decay:
+                return config.lr
+            start = self.schedule.warmup * self.total_timesteps
+            end = (1.0 - self.schedule.finetune) * self.total_timesteps
+            remaining = (end - t) / max(1.0, end - start)
+            return config.lr * min(1.0, max(0.0, remaining))
+        bounds = self._boundaries()
+        k = max(0, sum(b <= t for b in bounds) - 1)
+        start, end = bounds[k], bounds[min(k + 1, len(bounds) - 1)]
+        done = self._interval_updates if self._interval == k else 0
+        per_update = max(1.0, t - start) / (done + 1)
+        expected = done + 1 + max(0.0, end - t) / per_update
+        width = float(np.mean(self.distribution.stds[self.distribution.alive]))
+        return config.travel * width / expected
 
     def _update(self) -> None:
-        # Episodes that began before a pruning may come from a component pruned since.
-        episodes = [e for e in self._episodes if self.distribution.alive[e[1]]]
-        if not episodes:
+        batch, consumed = self._batch()
+        taken = set(consumed)
+        dead = sum(1 for i in taken if not self.distribution.alive[self._episodes[i][1]])
+        used = len(taken) - dead
+        self._episodes = [e for i, e in enumerate(self._episodes) if i not in taken]
+        self.episodes_used += used
+        self.episodes_dropped += dead  # begun before a pruning, from a component pruned since
+        if not batch:
             return
-        us, components, returns = zip(*episodes)
-        grad, stats = self.distribution.reinforce_gradient(np.stack(us), components, returns)
-        lr = self._design_lr()
+        us, components, returns = zip(*batch)
+        returns = np.asarray(returns, dtype=np.float64)
+        if self.return_permutation is not None:
+            returns = self.return_permutation.permutation(returns)
+        us = np.stack(us)
+        grad, stats = self.distribution.reinforce_gradient(us, components, returns)
+        stats["split_cosine"] = self._split_cosine(us, np.asarray(components), returns)
+        lr = self.design_lr()
+        bounds = self._boundaries()
+        interval = max(0, sum(b <= self.num_timesteps for b in bounds) - 1)
+        if interval != self._interval:
+            self._interval, self._interval_updates = interval, 0
+        self._interval_updates += 1
         params, norm = self.optimizer.step(self.distribution.params, grad, lr)
         self.distribution.params = params
         self.design_updates += 1
-        self.last_stats = {**stats, "grad_norm": norm, "lr": lr}
+        self.last_stats = {**stats, "episodes": float(used), "grad_norm": norm, "lr": lr}
         self._record("update", **self.last_stats)
+
+    def _split_cosine(
+        self, us: np.ndarray, components: np.ndarray, returns: np.ndarray
+    ) -> float | None:
+        # The agreement of the gradients of two random halves of the batch, a measure of its
+        # signal to noise: for gradients s + noise, cos ~ |s|^2 / (|s|^2 + 2 var / n). The
+        # README's batch-size rule is read off it. Its own generator: it changes nothing else.
+        n = len(returns)
+        if n < 4:
+            return None
+        order = np.random.default_rng(self.design_updates).permutation(n)
+        halves = [order[: n // 2], order[n // 2 :]]
+        g = [
+            self.distribution.reinforce_gradient(us[h], components[h], returns[h])[0].ravel()
+            for h in halves
+        ]
+        norms = float(np.linalg.norm(g[0]) * np.linalg.norm(g[1]))
+        return float(g[0] @ g[1] / norms) if norms > 0 else None
+
+    def prune_designs_now(self) -> int:
+        """Designs per alive component at the pruning about to run.
+
+        A fixed ``prune_designs``, or, when it is None, as many as ``prune_budget`` of T split
+        over the prunings allows at the current mean training-episode length (at least
+        :data:`PRUNE_DESIGNS_MIN`, at most :data:`PRUNE_DESIGNS_MAX`).
+        """
+        if self.prune_designs is not None:
+            return int(self.prune_designs)
+        buffer = self.model.ep_info_buffer if self.model is not None else None
+        length = float(np.mean([e["l"] for e in buffer])) if buffer else 1000.0
+        per_pruning = self.prune_budget * self.total_timesteps / len(self.schedule.prune_at)
+        n = int(per_pruning // (self.distribution.n_alive * max(1.0, length)))
+        return int(min(PRUNE_DESIGNS_MAX, max(PRUNE_DESIGNS_MIN, n)))
 
     def _prune(self) -> None:
         dist = self.distribution
         scores = np.full(dist.n_components, -np.inf)
+        n = self.prune_designs_now()
         for k in np.flatnonzero(dist.alive):
-            designs = self.design_space.from_unit(
-                dist.sample_component(k, self.prune_designs, self.rng)
-            )
-            returns, _ = self._run(designs, deterministic=False)
+            designs = self.design_space.from_unit(dist.sample_component(k, n, self.rng))
+            returns, _ = self._run(designs)
             scores[k] = float(np.mean(returns))
         removed = dist.prune(np.where(np.isfinite(scores), scores, 0.0))
         self.prunes_done += 1
@@ -212,6 +391,7 @@ class CoDesignCallback(BaseCallback):
             "prune",
             scores=[None if not math.isfinite(s) else s for s in scores.tolist()],
             removed=removed.tolist(),
+            designs=n,
         )
 
     def _histogram(self) -> None:
@@ -219,7 +399,7 @@ class CoDesignCallback(BaseCallback):
         designs = self.design_space.from_unit(np.stack(us))
         if self.finetuning:
             designs = np.repeat(self.final_design()[None], self.histogram_designs, axis=0)
-        returns, lengths = self._run(designs, deterministic=False)
+        returns, lengths = self._run(designs)
         if self.run_dir is not None:
             self.run_dir.append(
                 HISTOGRAMS,
@@ -232,11 +412,12 @@ class CoDesignCallback(BaseCallback):
                 },
             )
 
-    def _run(self, designs: np.ndarray, deterministic: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _run(self, designs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # Reset seeds from SELECTION_SEEDS: never those of a final score.
         if self._runner is None:
             self._runner = EpisodeRunner(self.make_eval_env, self.eval_envs)
         returns, lengths = self._runner.run(
-            list(designs), policy_actor(self.model, deterministic), self.rng
+            list(designs), policy_actor(self.model, self.eval_deterministic), self.rng
         )
         self.eval_timesteps += int(lengths.sum())
         return returns, lengths
@@ -251,8 +432,10 @@ class CoDesignCallback(BaseCallback):
         self.logger.record("design/alive", self.distribution.n_alive)
         self.logger.record("design/updates", self.design_updates)
         self.logger.record("design/eval_timesteps", self.eval_timesteps)
+        self.logger.record("design/pending_episodes", len(self._episodes))
         for key, value in self.last_stats.items():
-            self.logger.record(f"design/{key}", value)
+            if value is not None:
+                self.logger.record(f"design/{key}", value)
         for k in np.flatnonzero(self.distribution.alive):
             for i, name in enumerate(self.design_space.names):
                 self.logger.record(f"design/c{k}/{name}_mean", float(means[k, i]))
@@ -288,6 +471,12 @@ class CoDesignCallback(BaseCallback):
             "next_histogram": self.next_histogram,
             "last_stats": self.last_stats,
             "rng": self.rng.bit_generator.state,
+            "episodes": [[u.tolist(), c, r] for u, c, r in self._episodes],
+            "episodes_collected": self.episodes_collected,
+            "episodes_used": self.episodes_used,
+            "episodes_dropped": self.episodes_dropped,
+            "interval": [self._interval, self._interval_updates],
+            "installed": [np.frombuffer(k).tolist() for k in self._installed],
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -304,3 +493,14 @@ class CoDesignCallback(BaseCallback):
         self.next_histogram = state["next_histogram"]
         self.last_stats = dict(state["last_stats"])
         self.rng.bit_generator.state = state["rng"]
+        # Checkpoints of gym-morph 0.1.0 hold no pending episodes (it dropped them per rollout).
+        self._episodes = [
+            (np.asarray(u), int(c), float(r)) for u, c, r in state.get("episodes", [])
+        ]
+        self.episodes_collected = int(state.get("episodes_collected", 0))
+        self.episodes_used = int(state.get("episodes_used", 0))
+        self.episodes_dropped = int(state.get("episodes_dropped", 0))
+        self._interval, self._interval_updates = state.get("interval", [-1, 0])
+        self._installed = {
+            np.asarray(u, dtype=np.float64).tobytes() for u in state.get("installed", [])
+        }

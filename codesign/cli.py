@@ -138,7 +138,7 @@ def add_preset_arguments(parser: argparse.ArgumentParser) -> None:
         text = f"{docs.get(f.name, f.name)} (default preset: {shown})".replace("%", "%%")
         if hint is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
-        elif hint is int:
+        elif hint is int or hint == (int | None):
             group.add_argument(flag, type=_whole, default=None, help=text)
         elif hint is float or hint == (float | None):
             group.add_argument(flag, type=float, default=None, help=text)

@@ -249,18 +249,23 @@ class AdamConfig:
 
     Attributes:
         lr: Initial learning rate, decayed linearly to 0 over the design-update phase when
-            ``linear_decay``.
+            ``linear_decay``; None is the step-size rule of
+            :meth:`codesign.callback.CoDesignCallback.design_lr` (``linear_decay`` is then
+            ignored).
         betas: Adam's moment decay rates.
         eps: Adam's epsilon.
         max_grad_norm: The gradient is rescaled to at most this norm (0 disables clipping).
         linear_decay: Decay ``lr`` linearly to 0.
+        travel: With ``lr=None``: how many of its own widths a component's mean can travel
+            between two phase changes.
     """
 
-    lr: float = 1e-3
+    lr: float | None = 1e-3
     betas: tuple[float, float] = (0.9, 0.999)
     eps: float = 1e-5
     max_grad_norm: float = 0.5
     linear_decay: bool = True
+    travel: float = 1.0
 
 
 class Adam:
@@ -318,3 +323,18 @@ class MixtureSampler:
         u, component = self.distribution.sample(rng)
         design = self.space.from_unit(u)
         return design, {"component": component, "u": u}
+
+
+class FixedSample:
+    """A picklable sampler that returns one draw again and again, with its facts.
+
+    The reference's batches (``design_per_rollout``): each env keeps one design for a whole
+    rollout, and reports its component and unclipped sample like :class:`MixtureSampler`.
+    """
+
+    def __init__(self, design: NDArray[np.float64], facts: dict[str, Any]) -> None:
+        self.design = np.asarray(design, dtype=np.float64)
+        self.facts = facts
+
+    def __call__(self, rng: np.random.Generator) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        return self.design.copy(), dict(self.facts)

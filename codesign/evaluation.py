@@ -27,11 +27,19 @@ EVAL_DETERMINISTIC = True
 #: Evaluation envs stepped in lockstep (the policy acts on them as one batch). Only speed
 #: depends on it: episode i always gets the i-th reset seed.
 EVAL_ENVS = 4
+#: Episodes of the final evaluation with sampled actions, reported beside the protocol's score
+#: (``stochastic_return_mean``): the gap between the two shows in every final.json.
+STOCHASTIC_EVAL_EPISODES = 20
 #: A run of seed ``s`` seeds PPO, the training envs and the initial distribution with ``s``;
 #: the episodes of pruning and reward histograms with ``s + DESIGN_EVAL_SEED_OFFSET``; the
 #: final evaluation with ``s + FINAL_EVAL_SEED_OFFSET``.
 DESIGN_EVAL_SEED_OFFSET = 1
 FINAL_EVAL_SEED_OFFSET = 2
+#: Reset seeds of the episodes that choose (pruning, histograms, a baseline's trials) and of
+#: those that report the final score: disjoint ranges, so that no final score is measured on an
+#: episode that took part in a choice.
+SELECTION_SEEDS = range(0, 2**30)
+FINAL_SEEDS = range(2**30, 2**31)
 
 
 class EpisodeRunner:
@@ -52,13 +60,16 @@ class EpisodeRunner:
         designs: Sequence[NDArray[np.float64]],
         act: Callable[[NDArray[np.float64]], NDArray[np.float64]],
         rng: np.random.Generator,
+        seeds: range = SELECTION_SEEDS,
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Return the undiscounted return and length of one episode of each design.
 
         Args:
             designs: Designs in physical units.
             act: Maps a batch of raw observations to a batch of actions.
-            rng: Seeds each episode's reset.
+            rng: Draws each episode's reset seed.
+            seeds: The range the reset seeds come from (:data:`SELECTION_SEEDS` or
+                :data:`FINAL_SEEDS`).
         """
         returns = np.zeros(len(designs))
         lengths = np.zeros(len(designs), dtype=np.int64)
@@ -70,7 +81,7 @@ class EpisodeRunner:
             index = queue.pop(0)
             env = self.envs[slot]
             env.unwrapped.set_design(designs[index])
-            obs[slot], _ = env.reset(seed=int(rng.integers(2**31)))
+            obs[slot], _ = env.reset(seed=seeds.start + int(rng.integers(len(seeds))))
             active[slot] = index
 
         for slot in range(min(len(self.envs), len(queue))):
@@ -124,6 +135,7 @@ def evaluate_design(
     seed: int = 0,
     deterministic: bool = EVAL_DETERMINISTIC,
     normalizer: Any = None,
+    seeds: range = FINAL_SEEDS,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The evaluation protocol: ``episodes`` episodes of ``design`` under ``model``'s policy.
 
@@ -136,6 +148,7 @@ def evaluate_design(
         seed: Seeds the episodes' resets.
         deterministic: Act with the policy's mean action.
         normalizer: Observation statistics (default: those of the model's env).
+        seeds: The range of the reset seeds (by default those of final scores).
 
     Returns:
         The undiscounted returns and the lengths of the episodes.
@@ -148,9 +161,47 @@ def evaluate_design(
             [design] * episodes,
             policy_actor(model, deterministic, normalizer),
             np.random.default_rng(seed),
+            seeds,
         )
     finally:
         runner.close()
+
+
+def final_scores(
+    model: Any,
+    env_id: str,
+    design: NDArray[np.float64],
+    settings: Any,
+    n_envs: int = EVAL_ENVS,
+    seed: int = 0,
+) -> dict[str, float | int]:
+    """A final design and policy scored by the protocol, for every method.
+
+    ``settings.eval_episodes`` episodes in the protocol's action mode
+    (``settings.eval_deterministic``) give ``return_mean`` and ``return_std``;
+    ``settings.stochastic_eval_episodes`` more with sampled actions give
+    ``stochastic_return_mean`` and ``stochastic_return_std`` (None when 0). Reset seeds come from
+    :data:`FINAL_SEEDS`, never used by a choice. ``timesteps_eval`` counts both.
+    """
+    returns, lengths = evaluate_design(
+        model, env_id, design, settings.eval_episodes, n_envs, seed, settings.eval_deterministic
+    )
+    scores: dict[str, float | int] = {
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "stochastic_return_mean": None,
+        "stochastic_return_std": None,
+        "timesteps_eval": int(lengths.sum()),
+    }
+    if settings.stochastic_eval_episodes:
+        # Its own seed stream: the protocol's episodes stay those of a run without it.
+        sampled, sampled_lengths = evaluate_design(
+            model, env_id, design, settings.stochastic_eval_episodes, n_envs, seed + 1, False
+        )
+        scores["stochastic_return_mean"] = float(np.mean(sampled))
+        scores["stochastic_return_std"] = float(np.std(sampled))
+        scores["timesteps_eval"] += int(sampled_lengths.sum())
+    return scores
 
 
 def load_final_policy(run_dir: str) -> tuple[Any, NDArray[np.float64], Any, Any]:

@@ -24,7 +24,7 @@ from typing import Any
 import torch
 
 from codesign.distribution import AdamConfig
-from codesign.evaluation import EVAL_EPISODES
+from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_EPISODES, STOCHASTIC_EVAL_EPISODES
 
 
 @dataclass(frozen=True)
@@ -108,10 +108,21 @@ class Preset:
         init: Initial means: ``"uniform"`` in [-0.8, 0.8] or ``"default"`` (the default design).
         design_optim: Adam for the design distribution.
         schedule: Budget fractions of the phases.
-        prune_designs: Designs sampled per alive component at each pruning, one episode each.
+        design_batch: Finished episodes per design update (they accumulate across rollouts);
+            with ``design_per_rollout``, designs per update.
+        design_per_rollout: The reference's batches: one design per env per rollout, the mean
+            return of its episodes one sample, at most one update per rollout (on-policy).
+        prune_designs: Designs sampled per alive component at each pruning, one episode each;
+            None scales them with the budget (``prune_budget``).
+        prune_budget: With ``prune_designs=None``: the fraction of the budget that all the
+            prunings together may spend on their episodes.
         histogram_designs: Designs per reward histogram.
         histogram_every: Steps between reward histograms (0: none).
         eval_episodes: Episodes of the final evaluation.
+        eval_deterministic: The protocol's action mode: pruning, reward histograms and the
+            final score act with the policy's mean action (False: sampled actions).
+        stochastic_eval_episodes: Final-evaluation episodes with sampled actions, reported as
+            ``stochastic_return_mean`` beside the protocol's score (0: none).
     """
 
     name: str
@@ -139,10 +150,15 @@ class Preset:
     init: str = "uniform"
     design_optim: AdamConfig = field(default_factory=AdamConfig)
     schedule: Schedule = field(default_factory=Schedule)
-    prune_designs: int = 100
+    design_batch: int = 1
+    design_per_rollout: bool = False
+    prune_designs: int | None = 100
+    prune_budget: float = 0.03
     histogram_designs: int = 100
     histogram_every: int = 0
     eval_episodes: int = EVAL_EPISODES
+    eval_deterministic: bool = EVAL_DETERMINISTIC
+    stochastic_eval_episodes: int = STOCHASTIC_EVAL_EPISODES
 
     @property
     def rollout_size(self) -> int:
@@ -159,14 +175,21 @@ class Preset:
             "learning_rate": self.learning_rate,
             "clip_range": self.clip_range,
             "n_components": self.n_components,
-            "prune_designs": self.prune_designs,
+            "design_batch": self.design_batch,
+            "prune_designs": 1 if self.prune_designs is None else self.prune_designs,
             "histogram_designs": self.histogram_designs,
             "eval_episodes": self.eval_episodes,
         }
         for key, value in positive.items():
             if not value > 0:
                 raise ValueError(f"{key}={value} must be positive")
-        for key in ("ent_coef", "vf_coef", "max_grad_norm", "histogram_every"):
+        for key in (
+            "ent_coef",
+            "vf_coef",
+            "max_grad_norm",
+            "histogram_every",
+            "stochastic_eval_episodes",
+        ):
             if getattr(self, key) < 0:
                 raise ValueError(f"{key}={getattr(self, key)} must be >= 0")
         if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
@@ -178,8 +201,13 @@ class Preset:
             )
         if self.init not in ("uniform", "default"):
             raise ValueError(f"init={self.init!r} must be 'uniform' or 'default'")
-        if self.design_optim.lr <= 0:
-            raise ValueError(f"design_optim.lr={self.design_optim.lr} must be positive")
+        lr, travel = self.design_optim.lr, self.design_optim.travel
+        if lr is not None and lr <= 0:
+            raise ValueError(f"design_optim.lr={lr} must be positive (or None: the rule)")
+        if not travel > 0:
+            raise ValueError(f"design_optim.travel={travel} must be positive")
+        if not 0 < self.prune_budget < 1:
+            raise ValueError(f"prune_budget={self.prune_budget} must be in (0, 1)")
 
     def replace(self, **changes: Any) -> Preset:
         """A copy with some fields changed.
@@ -274,14 +302,25 @@ PRESETS: dict[str, Preset] = {
         adam_betas=(0.95, 0.999),
         adam_eps=1e-5,
         design_optim=AdamConfig(lr=1e-3),
+        # One design per env per rollout, one update per rollout (8 designs per update).
+        design_per_rollout=True,
+        design_batch=1,
+        prune_designs=100,
         histogram_every=5_000_000,
     ),
     "default": Preset(
         name="default",
-        design_optim=AdamConfig(lr=1e-2),
-        prune_designs=100,
+        # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr).
+        design_optim=AdamConfig(lr=None),
+        design_batch=16,
+        # Phases for budgets of 1e5-1e7 steps: a short warm-up, the prunings early, and half
+        # of the budget to fine-tune the policy on the chosen body (see the README).
+        schedule=Schedule(warmup=0.05, prune_at=(0.1, 0.15, 0.2), finetune=0.5),
+        # Pruning scaled to 3% of the budget; no reward histograms (turn them on for analysis).
+        prune_designs=None,
+        prune_budget=0.03,
         histogram_designs=100,
-        histogram_every=250_000,
+        histogram_every=0,
     ),
 }
 

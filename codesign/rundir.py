@@ -85,6 +85,9 @@ class RunResult:
         timesteps_train: Training steps used (a sweep: of every trial).
         timesteps_eval: Evaluation steps used, pruning and histograms included.
         wall_time_s: Wall-clock seconds (a sweep: summed over its trials).
+        stochastic_return_mean: Mean return of more evaluation episodes of the same design and
+            policy with sampled actions (None in runs of gym-morph 0.1.0).
+        stochastic_return_std: Their standard deviation.
         extra: Method-specific keys written after the common ones (a trial's ``trial`` and
             ``u``, a sweep's ``best_trial``, ``trials``, ``failed_trials``).
         run_dir: Where the run lives (not written to ``final.json``).
@@ -100,6 +103,8 @@ class RunResult:
     timesteps_train: int
     timesteps_eval: int
     wall_time_s: float
+    stochastic_return_mean: float | None = None
+    stochastic_return_std: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     run_dir: str | None = field(default=None, compare=False)
 
@@ -121,11 +126,12 @@ class RunResult:
         Raises:
             RunDirError: If a common key is missing.
         """
-        missing = [key for key in cls.keys() if key not in record]
+        optional = {f.name for f in dataclasses.fields(cls) if f.default is None}
+        missing = [key for key in cls.keys() if key not in record and key not in optional]
         if missing:
             where = f"{run_dir}/{FINAL}" if run_dir else "the record"
             raise RunDirError(f"{where} lacks {missing}: it was not written by gym-morph")
-        common = {key: record[key] for key in cls.keys()}
+        common = {key: record[key] for key in cls.keys() if key in record}
         extra = {k: v for k, v in record.items() if k not in common and k != "run_dir"}
         return cls(**common, extra=extra, run_dir=run_dir)
 

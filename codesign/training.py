@@ -39,7 +39,7 @@ from codesign.evaluation import (
     DESIGN_EVAL_SEED_OFFSET,
     EVAL_ENVS,
     FINAL_EVAL_SEED_OFFSET,
-    evaluate_design,
+    final_scores,
 )
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
 from codesign.rundir import RunDir, RunDirError, RunResult, make_config
@@ -159,9 +159,8 @@ def _resolve(
         if run.is_finished:
             raise RunDirError(f"{out} has already finished (final.json exists)")
         settings = resolve_settings(config["preset"])
-        changed = {
-            k: v for k, v in overrides.items() if v is not None and v != getattr(settings, k, v)
-        }
+        given = {k: v for k, v in overrides.items() if v is not None}
+        changed = {k for k, v in given.items() if settings.replace(**{k: v}) != settings}
         if changed:
             raise ValueError(
                 f"a resumed run keeps the settings in its config.json; {sorted(changed)} differ "
@@ -213,10 +212,14 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
         partial(make_env, setup.env_id),
         schedule=s.schedule,
         design_optim=s.design_optim,
+        design_batch=s.design_batch,
+        design_per_rollout=s.design_per_rollout,
         prune_designs=s.prune_designs,
+        prune_budget=s.prune_budget,
         histogram_every=s.histogram_every,
         histogram_designs=s.histogram_designs,
         eval_envs=setup.eval_envs,
+        eval_deterministic=s.eval_deterministic,
         run_dir=run,
         seed=setup.seed + DESIGN_EVAL_SEED_OFFSET,
     )
@@ -256,26 +259,37 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
 
 
 class _Checkpointer(BaseCallback):
-    """Writes a checkpoint every ``every`` steps, between PPO iterations."""
+    """Writes a checkpoint every ``every`` steps, between iterations of the learner.
 
-    def __init__(self, save: Callable[[], None], every: int) -> None:
+    It keeps the co-design state of the start of the current rollout (``snapshot``), so that
+    Ctrl-C can save the run as it stood there: the interrupted rollout's steps are dropped, and
+    with them the episodes and design updates they brought.
+    """
+
+    def __init__(
+        self, save: Callable[[dict[str, Any]], None], every: int, snapshot: Callable[[], dict]
+    ) -> None:
         super().__init__()
         self.save = save
         self.every = every
+        self.snapshot = snapshot
         self.next = 0
         self.iteration_start = 0
+        self.state: dict[str, Any] = {}
 
     def _on_training_start(self) -> None:
         self.next = (self.num_timesteps // self.every + 1) * self.every
         self.iteration_start = self.num_timesteps
+        self.state = self.snapshot()
 
     def _on_step(self) -> bool:
         return True
 
     def _on_rollout_start(self) -> None:
         self.iteration_start = self.num_timesteps
+        self.state = self.snapshot()
         if self.num_timesteps >= self.next:
-            self.save()
+            self.save(self.state)
             self.next = (self.num_timesteps // self.every + 1) * self.every
 
 
@@ -288,18 +302,18 @@ def _learn(
 ) -> None:
     """PPO with the co-design callback to the budget, with checkpoints; Ctrl-C saves one."""
 
-    def save() -> None:
+    def save(state: dict[str, Any]) -> None:
         if setup.run is not None:
             setup.run.save_checkpoint(
                 model,
                 {
                     "num_timesteps": int(model.num_timesteps),
-                    "callback": codesign.state_dict(),
+                    "callback": state,
                     "wall_time_s": time.perf_counter() - start,
                 },
             )
 
-    checkpointer = _Checkpointer(save, setup.checkpoint_every)
+    checkpointer = _Checkpointer(save, setup.checkpoint_every, codesign.state_dict)
     all_callbacks: list[BaseCallback] = [codesign, checkpointer]
     all_callbacks += callbacks(codesign) if callbacks is not None else []
     remaining = setup.total_timesteps - model.num_timesteps
@@ -315,19 +329,19 @@ def _learn(
         # of the interrupted rollout, whose steps are dropped with it; counting from there, a
         # resumed run ends on the same total as an uninterrupted one.
         model.num_timesteps = checkpointer.iteration_start
-        save()
+        save(checkpointer.state)
         raise
-    save()
+    save(codesign.state_dict())
 
 
 def _finish(model: PPO, codesign: CoDesignCallback, setup: _Setup, start: float) -> RunResult:
     """The final evaluation of the mode design; ``final.json``."""
     design = codesign.final_design()
-    returns, lengths = evaluate_design(
+    scores = final_scores(
         model,
         setup.env_id,
         design,
-        setup.settings.eval_episodes,
+        setup.settings,
         setup.eval_envs,
         setup.seed + FINAL_EVAL_SEED_OFFSET,
     )
@@ -336,12 +350,14 @@ def _finish(model: PPO, codesign: CoDesignCallback, setup: _Setup, start: float)
         method="codesign",
         seed=setup.seed,
         design=setup.space.as_dict(design),
-        return_mean=float(np.mean(returns)),
-        return_std=float(np.std(returns)),
+        return_mean=scores["return_mean"],
+        return_std=scores["return_std"],
         eval_episodes=setup.settings.eval_episodes,
         timesteps_train=int(model.num_timesteps),
-        timesteps_eval=int(codesign.eval_timesteps + lengths.sum()),
+        timesteps_eval=int(codesign.eval_timesteps + scores["timesteps_eval"]),
         wall_time_s=time.perf_counter() - start,
+        stochastic_return_mean=scores["stochastic_return_mean"],
+        stochastic_return_std=scores["stochastic_return_std"],
         run_dir=None if setup.run is None else setup.run.path,
     )
     if setup.run is not None:

@@ -4,10 +4,15 @@ import pytest
 
 from codesign import cli
 
-#: Flags of the tiny Hopper run: 2 envs, every kind of evaluation, a few episodes each.
+#: Flags of the tiny Hopper run: 2 envs of 128-step rollouts, every kind of evaluation, a few
+#: episodes each.
 HOPPER_FLAGS = [
     "--n-envs",
     "2",
+    "--n-steps",
+    "128",
+    "--batch-size",
+    "128",
     "--prune-designs",
     "2",
     "--histogram-every",

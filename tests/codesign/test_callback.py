@@ -58,6 +58,7 @@ def test_evaluation_steps_are_counted(toy_run):
         len(histograms) * TOY["histogram_designs"]
         + (4 + 2) * TOY["prune_designs"]
         + TOY["eval_episodes"]
+        + codesign.get_preset("default").stochastic_eval_episodes  # the sampled-action score
     )
     assert result.timesteps_eval == episodes * LENGTH
     assert result.timesteps_train == TOTAL

@@ -4,12 +4,11 @@ import json
 import os
 
 import pytest
-from stable_baselines3.common.callbacks import BaseCallback
 
 import codesign
 from codesign import cli
 from codesign.rundir import FINAL_KEYS, RunDir
-from tests.codesign.toy import ENV_ID, TOTAL, TOY
+from tests.codesign.toy import ENV_ID, TOTAL, TOY, Interrupt
 
 
 def read_progress(run_dir):
@@ -98,19 +97,6 @@ def test_bad_timesteps_are_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit):
         cli.main(["train", "MorphHopper-v0", "--timesteps", "lots", "--out", "x"])
     assert "--timesteps must be a number" in capsys.readouterr().err
-
-
-class Interrupt(BaseCallback):
-    """Raises KeyboardInterrupt (as Ctrl-C would) once training has passed ``at`` steps."""
-
-    def __init__(self, at):
-        super().__init__()
-        self.at = at
-
-    def _on_step(self):
-        if self.num_timesteps >= self.at:
-            raise KeyboardInterrupt
-        return True
 
 
 def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):

@@ -75,8 +75,11 @@ def test_bad_settings_are_refused(changes, words):
 def test_unknown_settings_list_the_valid_ones():
     with pytest.raises(ValueError, match="unknown setting.*n_stepz.*valid"):
         get_preset("default").replace(n_stepz=12)
-    changed = get_preset("default").replace(schedule={"warmup": 0.2}, design_optim={"lr": 0.1})
-    assert changed.schedule.warmup == 0.2 and changed.schedule.prune_at == (0.2, 0.3, 0.4)
+    default = get_preset("default")
+    changed = default.replace(schedule={"warmup": 0.02}, design_optim={"lr": 0.1})
+    assert (
+        changed.schedule.warmup == 0.02 and changed.schedule.prune_at == default.schedule.prune_at
+    )
     assert changed.design_optim.lr == 0.1
 
 

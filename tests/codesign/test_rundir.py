@@ -1,17 +1,17 @@
 """The run directory: one owner of the files, clear errors, and directories of older versions."""
 
-import json
 import os
 import shutil
 
-import mujoco
 import numpy as np
 import pytest
+from stable_baselines3 import PPO
 
 import codesign
 from baselines import cli as baselines_cli
 from codesign import cli, plots
-from codesign.evaluation import FINAL_EVAL_SEED_OFFSET, evaluate
+from codesign.envs import DesignVecNormalize, make_vec_env
+from codesign.evaluation import FINAL_EVAL_SEED_OFFSET, evaluate, policy_actor
 from codesign.rundir import FINAL_KEYS, RunDir, RunDirError, RunResult
 
 LEGACY = os.path.join(os.path.dirname(__file__), "..", "data", "run_v0_1_0")
@@ -26,7 +26,9 @@ def legacy(tmp_path):
 
 
 def test_final_json_keys_derive_from_the_result_fields():
-    result = RunResult("E-v0", "random", 3, {"a": 1.0}, 2.0, 0.5, 4, 100, 10, 1.5, {"trial": "t1"})
+    result = RunResult(
+        "E-v0", "random", 3, {"a": 1.0}, 2.0, 0.5, 4, 100, 10, 1.5, 1.0, 0.2, {"trial": "t1"}
+    )
     record = result.to_dict()
     assert tuple(record) == FINAL_KEYS + ("trial",)
     assert RunResult.from_dict(record) == result
@@ -46,13 +48,19 @@ def test_the_final_score_is_the_evaluation_protocol(hopper_run):
 def test_a_legacy_run_evaluates_renders_compares_and_plots(legacy, tmp_path, capsys):
     run, sweep = legacy
     final = RunDir(run).final()
-    report = evaluate(run, episodes=final.eval_episodes, seed=final.seed + FINAL_EVAL_SEED_OFFSET)
-    with open(os.path.join(run, "config.json")) as f:
-        recorded = json.load(f)["versions"]["mujoco"]
-    if recorded == mujoco.__version__:
-        # Same physics: the policy, its statistics and the protocol load as they were saved.
-        assert report["return_mean"] == pytest.approx(final.return_mean, rel=1e-9)
+    report = evaluate(run, episodes=2)
     assert np.isfinite(report["return_mean"]) and report["timesteps_eval"] > 0
+    # The policy loads as 0.1.0 saved it: the same actions as through SB3's own loaders.
+    model, normalizer = RunDir(run).load_policy()
+    venv = DesignVecNormalize.load(
+        os.path.join(run, "checkpoint", "vecnormalize.pkl"), make_vec_env(final.env_id, 1)
+    )
+    reference = PPO.load(os.path.join(run, "checkpoint", "model.zip"), env=venv, device="cpu")
+    obs = np.random.default_rng(0).normal(size=(16, venv.observation_space.shape[0]))
+    ours = policy_actor(model, True, normalizer)(obs)
+    theirs = policy_actor(reference, True)(obs)
+    venv.close()
+    assert np.array_equal(ours, theirs)
     strip = str(tmp_path / "gait.png")
     assert cli.main(["render", run, "--filmstrip", strip, "--max-steps", "30"]) == 0
     assert os.path.getsize(strip) > 1000

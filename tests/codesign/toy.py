@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 
 from gym_morph import DesignAPI, DesignSpace
 
@@ -29,10 +30,13 @@ TOY = dict(
     histogram_every=8192,
     histogram_designs=10,
     eval_episodes=4,
-    schedule={"prune_at": (0.3, 0.5)},
+    schedule={"warmup": 0.1, "prune_at": (0.3, 0.5), "finetune": 0.1},
 )
 #: Its budget.
 TOTAL = 24576
+#: Every seed given to a toy env's reset() in this process, in order (for tests of the
+#: evaluation protocol's seeds).
+RESET_SEEDS: list[int] = []
 
 
 class ToyDesignEnv(DesignAPI, gym.Env):
@@ -55,6 +59,8 @@ class ToyDesignEnv(DesignAPI, gym.Env):
         return np.concatenate([[self._t / LENGTH], SPACE.normalize(self._design)])
 
     def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            RESET_SEEDS.append(seed)
         super().reset(seed=seed)
         self._begin_episode(seed)
         self._t = 0
@@ -68,3 +74,16 @@ class ToyDesignEnv(DesignAPI, gym.Env):
 
 
 gym.register("ToyDesign-v0", entry_point=ToyDesignEnv)
+
+
+class Interrupt(BaseCallback):
+    """Raises KeyboardInterrupt (as Ctrl-C would) once training has passed ``at`` steps."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
