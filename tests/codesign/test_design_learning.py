@@ -18,6 +18,7 @@ BATCH = dict(
     SIZE,
     design_batch=10,
     n_components=4,
+    init="uniform",
     prune_designs=4,
     stochastic_eval_episodes=4,
     schedule={"warmup": 0.1, "prune_at": (0.3, 0.5), "finetune": 0.2},

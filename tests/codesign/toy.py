@@ -25,6 +25,7 @@ TOY = dict(
     batch_size=128,
     n_epochs=2,
     n_components=4,
+    init="uniform",
     design_optim={"lr": 0.05},
     prune_designs=8,
     histogram_every=8192,
