@@ -12,8 +12,8 @@ LINTED := gym_morph codesign baselines benchmarks tests setup.py
 
 # The demo: a short co-design run of the Hopper (a few minutes on 2 cores).
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
-DEMO_ARGS ?= --timesteps 150000 --seed 0 --prune-designs 10 --histogram-every 50000 \
-	--histogram-designs 20 --eval-episodes 20
+DEMO_ARGS ?= --timesteps 150000 --seed 0 --histogram-every 50000 --histogram-designs 20 \
+	--eval-episodes 20 --stochastic-eval-episodes 10
 
 .PHONY: demo tour test lint fix bench clean
 
@@ -27,7 +27,7 @@ $(VENV)/.installed: setup.py
 # `make demo`: co-design of MorphHopper-v0 on a small budget, with a progress bar and a summary.
 demo: $(VENV)/.installed
 	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) $(DEMO_ARGS)
-	ln -sfn $(notdir $(DEMO_OUT)) runs/demo  # the analysis notebook's default RUN_DIR
+	mkdir -p runs && ln -sfn $(abspath $(DEMO_OUT)) runs/demo  # the notebook's default RUN_DIR
 
 # `make tour`: no learning; every Morph env with random bodies and random actions.
 tour: $(VENV)/.installed
