@@ -2,7 +2,7 @@
 
 Both train on the same env id with the same PPO hyperparameters (a preset) and the same number
 of steps: plain SB3 PPO on the fixed default design, and co-design training (a new body from the
-mixture at every episode, a REINFORCE update per PPO iteration) with pruning, reward histograms
+mixture at every episode, a REINFORCE update per ``design_batch`` episodes) with pruning, histograms
 and the final evaluation off, so that what is measured is the cost of the method's machinery.
 The two alternate in chunks of ``--chunk`` steps; the script prints the steps per second of each
 (medians over chunks) and the median of the per-chunk ratios.
@@ -57,6 +57,7 @@ def main() -> None:
         # Design updates from the first iteration on, no pruning, no fine-tuning.
         schedule=Schedule(warmup=0.0, prune_at=(), finetune=0.0),
         design_optim=preset.design_optim,
+        design_batch=preset.design_batch,
         histogram_every=0,
     )
     callback.install(co.get_env())
