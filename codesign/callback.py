@@ -140,7 +140,7 @@ class CoDesignCallback(BaseCallback):
         self.episodes_used = 0
         self.episodes_dropped = 0
         # Updates so far in the current interval between phase changes (for the lr rule).
-        self._interval = -1
+        self._interval_index = -1
         self._interval_updates = 0
         self._runner: EpisodeRunner | None = None
         self.last_stats: dict[str, float] = {}
@@ -275,9 +275,13 @@ class CoDesignCallback(BaseCallback):
         self.episodes_dropped += n
         del self._episodes[:n]
 
-    def _boundaries(self) -> list[float]:
+    def _interval(self, t: float) -> tuple[int, float, float]:
+        """``(index, start, end)`` of the interval between phase changes (end of warm-up, each
+        pruning, start of fine-tuning) that holds step ``t``."""
         s, total = self.schedule, self.total_timesteps
-        return [f * total for f in (s.warmup, *s.prune_at, 1.0 - s.finetune)]
+        bounds = [f * total for f in (s.warmup, *s.prune_at, 1.0 - s.finetune)]
+        k = max(0, sum(b <= t for b in bounds) - 1)
+        return k, bounds[k], bounds[min(k + 1, len(bounds) - 1)]
 
     def design_lr(self) -> float:
         """The design learning rate of the next update.
@@ -301,10 +305,8 @@ class CoDesignCallback(BaseCallback):
             end = (1.0 - self.schedule.finetune) * self.total_timesteps
             remaining = (end - t) / max(1.0, end - start)
             return config.lr * min(1.0, max(0.0, remaining))
-        bounds = self._boundaries()
-        k = max(0, sum(b <= t for b in bounds) - 1)
-        start, end = bounds[k], bounds[min(k + 1, len(bounds) - 1)]
-        done = self._interval_updates if self._interval == k else 0
+        k, start, end = self._interval(t)
+        done = self._interval_updates if self._interval_index == k else 0
         per_update = max(1.0, t - start) / (done + 1)
         expected = done + 1 + max(0.0, end - t) / per_update
         width = float(np.mean(self.distribution.stds[self.distribution.alive]))
@@ -328,10 +330,9 @@ class CoDesignCallback(BaseCallback):
         grad, stats = self.distribution.reinforce_gradient(us, components, returns)
         stats["split_cosine"] = self._split_cosine(us, np.asarray(components), returns)
         lr = self.design_lr()
-        bounds = self._boundaries()
-        interval = max(0, sum(b <= self.num_timesteps for b in bounds) - 1)
-        if interval != self._interval:
-            self._interval, self._interval_updates = interval, 0
+        interval = self._interval(self.num_timesteps)[0]
+        if interval != self._interval_index:
+            self._interval_index, self._interval_updates = interval, 0
         self._interval_updates += 1
         params, norm = self.optimizer.step(self.distribution.params, grad, lr)
         self.distribution.params = params
@@ -475,7 +476,7 @@ class CoDesignCallback(BaseCallback):
             "episodes_collected": self.episodes_collected,
             "episodes_used": self.episodes_used,
             "episodes_dropped": self.episodes_dropped,
-            "interval": [self._interval, self._interval_updates],
+            "interval": [self._interval_index, self._interval_updates],
             "installed": [np.frombuffer(k).tolist() for k in self._installed],
         }
 
@@ -500,7 +501,7 @@ class CoDesignCallback(BaseCallback):
         self.episodes_collected = int(state.get("episodes_collected", 0))
         self.episodes_used = int(state.get("episodes_used", 0))
         self.episodes_dropped = int(state.get("episodes_dropped", 0))
-        self._interval, self._interval_updates = state.get("interval", [-1, 0])
+        self._interval_index, self._interval_updates = state.get("interval", [-1, 0])
         self._installed = {
             np.asarray(u, dtype=np.float64).tobytes() for u in state.get("installed", [])
         }
