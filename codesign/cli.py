@@ -3,7 +3,8 @@
 ::
 
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
-                   [--vec dummy|subproc] [--resume] [--n-envs 8] [--prune-designs 100] ...
+                   [--vec dummy|subproc] [--resume] [--env-kwargs JSON] [--n-envs 8]
+                   [--prune-designs 100] ...
     codesign eval RUN_DIR --episodes 100
     codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
 
@@ -104,6 +105,27 @@ def _json(text: str) -> Any:
         raise argparse.ArgumentTypeError(f"expected JSON such as [64, 64], got {text!r}: {err}")
 
 
+def _env_kwargs(text: str) -> dict[str, Any]:
+    value = _json(text)
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(
+            f'--env-kwargs must be a JSON object such as {{"healthy_reward": 0.5}}, got {text!r}'
+        )
+    return value
+
+
+def add_env_kwargs_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--env-kwargs JSON``: keywords for every env of the run (None when not given)."""
+    parser.add_argument(
+        "--env-kwargs",
+        type=_env_kwargs,
+        default=None,
+        metavar="JSON",
+        help="keywords of every env of the run (training and evaluation), e.g. "
+        "'{\"healthy_reward\": 0.5}'; recorded in config.json (default: none)",
+    )
+
+
 def _field_docs(cls: type) -> dict[str, str]:
     """The one-line description of each field, from the class docstring's Attributes section."""
     section = (cls.__doc__ or "").split("Attributes:", 1)[-1]
@@ -170,6 +192,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--checkpoint-every", type=_whole, default=None, help="steps between checkpoints"
     )
+    add_env_kwargs_argument(t)
     add_preset_arguments(t)
     r = sub.add_parser("render", help="render the final design's gait: video and filmstrip")
     r.add_argument("run_dir")
@@ -235,6 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             checkpoint_every=args.checkpoint_every,
             callbacks=lambda codesign: [ProgressBar(args.timesteps, codesign)],
             command=["codesign", *(argv if argv is not None else sys.argv[1:])],
+            env_kwargs=args.env_kwargs,
             **preset_overrides(args),
         )
     except ValueError as err:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import partial
 from typing import Any
 
@@ -19,19 +20,56 @@ def make_env(env_id: str, **kwargs: Any) -> gym.Env:
     return gym.make(env_id, **kwargs)
 
 
-def check_design_env(env_id: str) -> DesignSpace:
-    """Make one env of ``env_id`` and return its design space.
+#: Env keywords a run cannot take from ``env_kwargs``, and why: the method chooses the body, and
+#: the policy and its observation scaling (:class:`DesignVecNormalize`) expect the design at the
+#: end of the observation.
+RESERVED_ENV_KWARGS = {
+    "design": "the body is what the method chooses",
+    "design_in_obs": "the policy and its observation scaling expect the design in the observation",
+}
+
+
+def check_env_kwargs(env_kwargs: Any) -> dict[str, Any]:
+    """``env_kwargs`` as a dict (None is ``{}``), or a ValueError saying what is wrong.
+
+    Only the form is checked here; :func:`check_design_env` makes an env with them.
+    """
+    if env_kwargs is None:
+        return {}
+    if not isinstance(env_kwargs, Mapping) or not all(isinstance(k, str) for k in env_kwargs):
+        raise ValueError(
+            f"env_kwargs={env_kwargs!r} must be a mapping of keyword names to values, such as "
+            '{"healthy_reward": 0.5}'
+        )
+    reserved = sorted(set(env_kwargs) & set(RESERVED_ENV_KWARGS))
+    if reserved:
+        why = "; ".join(f"{k}: {RESERVED_ENV_KWARGS[k]}" for k in reserved)
+        raise ValueError(f"env_kwargs cannot set {reserved} ({why})")
+    return dict(env_kwargs)
+
+
+def check_design_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> DesignSpace:
+    """Make one env of ``env_id`` (with ``env_kwargs``) and return its design space.
 
     Raises:
-        ValueError: If the id is unknown, or the env lacks the design API of gym_morph
-            (``design_space``, ``set_design``, ``set_design_sampler``).
+        ValueError: If the id is unknown, the env refuses a keyword of ``env_kwargs``, or the env
+            lacks the design API of gym_morph (``design_space``, ``set_design``,
+            ``set_design_sampler``).
     """
+    env_kwargs = check_env_kwargs(env_kwargs)
     try:
-        env = make_env(env_id)
+        env = make_env(env_id, **env_kwargs)
     except gym.error.Error as err:
         morph = ", ".join(gym_morph.ENV_IDS)
         raise ValueError(
             f"unknown env id {env_id!r} ({err}); the Morph envs are: {morph}"
+        ) from None
+    except (TypeError, ValueError) as err:
+        if not env_kwargs:
+            raise
+        raise ValueError(
+            f"{env_id} refuses env_kwargs={env_kwargs!r}: {err}; give keywords its "
+            "constructor takes (the env class's docstring lists them under Arguments)"
         ) from None
     try:
         u = env.unwrapped
@@ -58,19 +96,25 @@ TORCH_THREADS = 1
 
 
 def make_vec_env(
-    env_id: str, n_envs: int, vec: str = DEFAULT_VEC, seed: int | None = None
+    env_id: str,
+    n_envs: int,
+    vec: str = DEFAULT_VEC,
+    seed: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> VecEnv:
-    """``n_envs`` Monitor-wrapped envs in a DummyVecEnv or SubprocVecEnv (``vec``)."""
+    """``n_envs`` Monitor-wrapped envs (made with ``env_kwargs``) in a DummyVecEnv or
+    SubprocVecEnv (``vec``)."""
     if vec not in VECS:
         raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
-    venv: VecEnv = VECS[vec]([partial(_monitored, env_id) for _ in range(n_envs)])
+    kwargs = dict(env_kwargs or {})
+    venv: VecEnv = VECS[vec]([partial(_monitored, env_id, **kwargs) for _ in range(n_envs)])
     if seed is not None:
         venv.seed(seed)
     return venv
 
 
-def _monitored(env_id: str) -> gym.Env:
-    return Monitor(make_env(env_id))
+def _monitored(env_id: str, **env_kwargs: Any) -> gym.Env:
+    return Monitor(make_env(env_id, **env_kwargs))
 
 
 class DesignVecNormalize(VecNormalize):

@@ -4,12 +4,14 @@ Evaluation (pruning, reward histograms, the final score of co-design and of ever
 on envs of its own, never on the training envs, and counts its steps so that budgets can be
 compared honestly. This module holds the protocol's constants, :class:`EpisodeRunner` (one
 episode per design over a few envs in lockstep), :func:`policy_actor`, :func:`evaluate_design`
-(the protocol itself) and :func:`evaluate` (a finished run, again).
+(the protocol itself), :func:`final_scores` and :func:`selection_scores` (the two uses of the
+protocol: a reported score, and the score a search chooses by) and :func:`evaluate` (a finished
+run, again).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from typing import Any
 
@@ -136,6 +138,7 @@ def evaluate_design(
     deterministic: bool = EVAL_DETERMINISTIC,
     normalizer: Any = None,
     seeds: range = FINAL_SEEDS,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The evaluation protocol: ``episodes`` episodes of ``design`` under ``model``'s policy.
 
@@ -149,13 +152,14 @@ def evaluate_design(
         deterministic: Act with the policy's mean action.
         normalizer: Observation statistics (default: those of the model's env).
         seeds: The range of the reset seeds (by default those of final scores).
+        env_kwargs: Keywords of the env (the run's ``env_kwargs``).
 
     Returns:
         The undiscounted returns and the lengths of the episodes.
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
-    runner = EpisodeRunner(partial(make_env, env_id), n_envs)
+    runner = EpisodeRunner(partial(make_env, env_id, **dict(env_kwargs or {})), n_envs)
     try:
         return runner.run(
             [design] * episodes,
@@ -174,19 +178,25 @@ def final_scores(
     settings: Any,
     n_envs: int = EVAL_ENVS,
     seed: int = 0,
-) -> dict[str, float | int]:
+    normalizer: Any = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, float | int | None]:
     """A final design and policy scored by the protocol, for every method.
 
     ``settings.eval_episodes`` episodes in the protocol's action mode
     (``settings.eval_deterministic``) give ``return_mean`` and ``return_std``;
     ``settings.stochastic_eval_episodes`` more with sampled actions give
     ``stochastic_return_mean`` and ``stochastic_return_std`` (None when 0). Reset seeds come from
-    :data:`FINAL_SEEDS`, never used by a choice. ``timesteps_eval`` counts both.
+    :data:`FINAL_SEEDS`, never used by a choice. ``timesteps_eval`` counts both. ``normalizer``
+    is the policy's observation statistics when ``model`` has no env (a loaded policy), and
+    ``env_kwargs`` the run's env keywords.
     """
+    common = {"n_envs": n_envs, "normalizer": normalizer, "env_kwargs": env_kwargs}
     returns, lengths = evaluate_design(
-        model, env_id, design, settings.eval_episodes, n_envs, seed, settings.eval_deterministic
-    )
-    scores: dict[str, float | int] = {
+        model, env_id, design, settings.eval_episodes, seed=seed,
+        deterministic=settings.eval_deterministic, **common,
+    )  # fmt: skip
+    scores: dict[str, float | int | None] = {
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
         "stochastic_return_mean": None,
@@ -196,12 +206,44 @@ def final_scores(
     if settings.stochastic_eval_episodes:
         # Its own seed stream: the protocol's episodes stay those of a run without it.
         sampled, sampled_lengths = evaluate_design(
-            model, env_id, design, settings.stochastic_eval_episodes, n_envs, seed + 1, False
-        )
+            model, env_id, design, settings.stochastic_eval_episodes, seed=seed + 1,
+            deterministic=False, **common,
+        )  # fmt: skip
         scores["stochastic_return_mean"] = float(np.mean(sampled))
         scores["stochastic_return_std"] = float(np.std(sampled))
         scores["timesteps_eval"] += int(sampled_lengths.sum())
     return scores
+
+
+def selection_scores(
+    model: Any,
+    env_id: str,
+    design: NDArray[np.float64],
+    settings: Any,
+    n_envs: int = EVAL_ENVS,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, float | int | None]:
+    """The score a search chooses by: the protocol's episodes, on :data:`SELECTION_SEEDS`.
+
+    A baseline's trial (random search, Bayesian optimization) is scored here, with as many
+    episodes as a final score (``settings.eval_episodes``, in the protocol's action mode); the
+    trial chosen is then scored again by :func:`final_scores` on fresh seeds, so that the
+    reported number never comes from the episodes that chose it (no winner's curse). The
+    sampled-action episodes are left out: they choose nothing. Same keys as
+    :func:`final_scores`.
+    """
+    returns, lengths = evaluate_design(
+        model, env_id, design, settings.eval_episodes, n_envs, seed,
+        settings.eval_deterministic, seeds=SELECTION_SEEDS, env_kwargs=env_kwargs,
+    )  # fmt: skip
+    return {
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "stochastic_return_mean": None,
+        "stochastic_return_std": None,
+        "timesteps_eval": int(lengths.sum()),
+    }
 
 
 def load_final_policy(run_dir: str) -> tuple[Any, NDArray[np.float64], Any, Any]:
@@ -215,7 +257,8 @@ def load_final_policy(run_dir: str) -> tuple[Any, NDArray[np.float64], Any, Any]
     run = RunDir(run_dir)
     final = run.final()
     model, normalizer = run.load_policy()
-    return final, check_design_env(final.env_id).validate(final.design), model, normalizer
+    space = check_design_env(final.env_id, run.env_kwargs())
+    return final, space.validate(final.design), model, normalizer
 
 
 def evaluate(
@@ -226,11 +269,15 @@ def evaluate(
 ) -> dict[str, Any]:
     """Re-evaluate a finished run's final design and policy over ``episodes`` episodes.
 
+    The env is made with the run's recorded ``env_kwargs``.
+
     Raises:
         RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
+    from codesign.rundir import RunDir
+
     final, design, model, normalizer = load_final_policy(run_dir)
     returns, lengths = evaluate_design(
         model,
@@ -240,6 +287,7 @@ def evaluate(
         seed=seed,
         deterministic=deterministic,
         normalizer=normalizer,
+        env_kwargs=RunDir(run_dir).env_kwargs(),
     )
     return {
         "env_id": final.env_id,

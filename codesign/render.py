@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from codesign.envs import make_env
 from codesign.evaluation import EVAL_DETERMINISTIC, load_final_policy, policy_actor
+from codesign.rundir import RunDir
 from gym_morph.registration import MAX_EPISODE_STEPS
 
 
@@ -25,12 +26,14 @@ def record_episode(
 ) -> dict[str, Any]:
     """Run the run's final design with its final policy; return its states and return.
 
+    The env is made with the run's recorded ``env_kwargs``.
+
     Raises:
         RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
     """
     final, design, model, normalizer = load_final_policy(run_dir)
     act = policy_actor(model, deterministic, normalizer)
-    env = make_env(final.env_id, design=design)
+    env = make_env(final.env_id, design=design, **RunDir(run_dir).env_kwargs())
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)
     states = [(u.data.qpos.copy(), u.data.qvel.copy())]

@@ -13,27 +13,43 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
 A sweep directory (``baselines default|random|bayesopt``) holds::
 
     sweep.json             the sweep's settings
-    trials/tNNN/           each trial, a run directory (or failed.json when it raised)
-    trials.csv             one row per trial: id, status, return, design
+    trials/tNNN/           each trial, a run directory (or failed.json when it raised); its
+                           checkpoint/ holds the trial's final policy
+    trials.csv             one row per trial: id, status, return (the score it was chosen by),
+                           design
     bayesopt.json          (bayesopt) every evaluated point and value
-    final.json             the best trial's result, with the steps of every trial summed
+    reevaluation.json      (random, bayesopt) the best trial scored again on fresh episodes
+    final.json             the best trial's result (re-evaluated), with the steps of every trial
+                           and of the re-evaluation summed
 
-Everything else reads and writes these files through :class:`RunDir`. Writes that must survive a
-crash are atomic (write, then rename); a missing or damaged file raises :class:`RunDirError`,
-which names the file, says what is wrong and what to do.
+A study directory (``baselines study run``, :class:`StudyDir`) holds::
+
+    study.json             the validated spec, and the status of every run
+    spec.toml              the spec as given
+    study.lock             the process id of the ``baselines study run`` working on it
+    {env}__{method}__s{seed}/   each run: a run directory or a sweep directory (or failed.json)
+      summary.md, fig3.png, designs.png, learning_curves.png
+                           the report (``baselines study report``)
+
+Everything else reads and writes these files through :class:`RunDir` and :class:`StudyDir`.
+Writes that must survive a crash are atomic (write, then rename); a missing or damaged file
+raises :class:`RunDirError`, which names the file, says what is wrong and what to do.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
 import os
 import pickle
 import platform
+import re
 import shutil
 import sys
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,7 +75,20 @@ SWEEP = "sweep.json"
 TRIALS = "trials"
 TRIALS_TABLE = "trials.csv"
 BAYESOPT = "bayesopt.json"
+REEVALUATION = "reevaluation.json"
 FAILED = "failed.json"
+STUDY = "study.json"
+STUDY_SPEC = "spec.toml"
+STUDY_LOCK = "study.lock"
+SUMMARY = "summary.md"
+#: The report's figures: each seed's final return per method (the paper's Fig. 3), the final
+#: designs across seeds, the learning curves.
+FIG_RETURNS = "fig3.png"
+FIG_DESIGNS = "designs.png"
+FIG_CURVES = "learning_curves.png"
+#: The small files that record what a run or sweep was and found (no policies, logs or curves):
+#: what a committed study keeps of each run.
+RECORD_FILES = (CONFIG, FINAL, FAILED, SWEEP, TRIALS_TABLE, BAYESOPT, REEVALUATION)
 
 #: Written into every new config.json. Directories written before it existed (gym-morph 0.1.0)
 #: have the same files and read as format 1.
@@ -192,6 +221,7 @@ def make_config(
     settings: Any,
     space: gym_morph.DesignSpace,
     command: list[str] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
     **extra: Any,
 ) -> dict[str, Any]:
     """The ``config.json`` of a run: what it is, its settings, and what it ran on.
@@ -204,6 +234,8 @@ def make_config(
         settings: The :class:`~codesign.presets.Preset` used.
         space: The env's design space (recorded so that plots need no env).
         command: The command line (default ``sys.argv``).
+        env_kwargs: The env's keywords, used by every env of the run (training, evaluation,
+            rendering); ``{}`` when none.
         **extra: Method-specific settings (the co-design runner's ``vec``, a trial's design).
     """
     return {
@@ -212,6 +244,7 @@ def make_config(
         "method": method,
         "total_timesteps": int(total_timesteps),
         "seed": int(seed),
+        "env_kwargs": dict(env_kwargs or {}),
         **extra,
         "preset": settings.to_dict(),
         "design_space": {
@@ -285,6 +318,41 @@ class RunDir:
         return read_json(
             path, "Without it the run cannot be resumed; start it again in a new --out."
         )
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env keywords the run was made with (``config.json``, or a sweep's settings).
+
+        Directories written before env keywords existed were made without any: ``{}``.
+        """
+        if self.has_config:
+            return dict(self.config().get("env_kwargs") or {})
+        settings = self.sweep_settings()
+        if settings is not None:
+            return dict(settings.get("env_kwargs") or {})
+        self.config()  # raises the error that says what the directory lacks
+        return {}
+
+    def settings(self) -> dict[str, Any]:
+        """Every setting of the run (a saved :class:`~codesign.presets.Preset`, as a dict).
+
+        A run's come from its ``config.json``; a sweep's from its best trial's (or, when that
+        is gone, from the preset and overrides in ``sweep.json``).
+
+        Raises:
+            RunDirError: If the directory is neither a run nor a sweep.
+        """
+        from codesign.presets import resolve_settings
+
+        if self.has_config:
+            return dict(self.config()["preset"])
+        settings = self.sweep_settings()
+        if settings is None:
+            self.config()  # raises the error that says what the directory lacks
+        if self.is_finished:
+            best = self.trial(str(self.final().extra.get("best_trial")))
+            if best.has_config:
+                return dict(best.config()["preset"])
+        return resolve_settings(settings["preset"], **settings.get("overrides", {})).to_dict()
 
     def update_config(self, **changes: Any) -> None:
         """Rewrite ``config.json`` with some keys changed (atomically)."""
@@ -364,6 +432,13 @@ class RunDir:
                         "the others"
                     ) from None
         return out
+
+    def training_progress(self) -> list[dict[str, str]]:
+        """The learning curve's rows: the run's :meth:`progress`, or for a finished sweep that
+        of its best trial (its trials learn one after another, on different designs)."""
+        if not self.has_config and self.sweep_settings() is not None and self.is_finished:
+            return self.trial(str(self.final().extra.get("best_trial"))).progress()
+        return self.progress()
 
     def progress(self) -> list[dict[str, str]]:
         """The rows of ``progress.csv``, with the parts written before resumes first."""
@@ -462,7 +537,7 @@ class RunDir:
 
         Raises:
             RunDirError: If the directory holds no policy (an unfinished run, or a baseline
-                sweep, whose trials keep none), or a policy file is damaged.
+                sweep, whose policies are its trials'), or a policy file is damaged.
         """
         from stable_baselines3 import PPO
 
@@ -470,8 +545,9 @@ class RunDir:
         if not self.has_checkpoint:
             if os.path.exists(self.file(SWEEP)):
                 raise RunDirError(
-                    f"{self.path} is a baseline sweep directory: its trials keep no policy, "
-                    "only their results; give a co-design run directory"
+                    f"{self.path} is a baseline sweep directory: its policies are its trials' "
+                    f"(gym-morph 0.1.0 kept none); give a trial's directory ({TRIALS}/tNNN, its "
+                    "best trial's is in final.json) or a co-design run directory"
                 )
             raise RunDirError(
                 f"{self.path} has no {CHECKPOINT}/ folder, so no policy to load; is it a run "
@@ -525,7 +601,7 @@ class RunDir:
         write_json_atomic(self.file(FAILED), record)
 
     def clear_failure(self) -> None:
-        """Forget an earlier failure of this trial."""
+        """Forget an earlier failure of this trial (or run)."""
         if os.path.exists(self.file(FAILED)):
             os.remove(self.file(FAILED))
 
@@ -540,10 +616,149 @@ class RunDir:
         """Write ``bayesopt.json``: every evaluated point and value so far."""
         write_json_atomic(self.file(BAYESOPT), state)
 
+    def reevaluation(self) -> dict[str, Any] | None:
+        """The sweep's ``reevaluation.json`` (the best trial scored again), or None."""
+        if not self.has(REEVALUATION):
+            return None
+        return read_json(self.file(REEVALUATION), "Delete it: the next run of the sweep redoes it.")
+
+    def write_reevaluation(self, record: dict[str, Any]) -> None:
+        """Write ``reevaluation.json`` (atomically)."""
+        write_json_atomic(self.file(REEVALUATION), record)
+
+    @property
+    def failure(self) -> dict[str, Any] | None:
+        """The ``failed.json`` record of a run or trial that raised, or None."""
+        if not self.has(FAILED):
+            return None
+        return read_json(self.file(FAILED), "Delete it: it only records an earlier failure.")
+
+    def record_files(self) -> list[str]:
+        """The :data:`RECORD_FILES` this directory holds, and for a finished sweep its best
+        trial's ``config.json`` (the full settings and versions), as paths inside it."""
+        names = [name for name in RECORD_FILES if self.has(name)]
+        if self.has(SWEEP) and self.is_finished:
+            best = self.final().extra.get("best_trial")
+            if best is not None and self.trial(str(best)).has_config:
+                names.append(os.path.join(TRIALS, str(best), CONFIG))
+        return names
+
     def _require_dir(self) -> None:
         if not os.path.isdir(self.path):
             what = "is a file" if os.path.exists(self.path) else "does not exist"
             raise RunDirError(f"{self.path} {what}: give the directory of a run (its --out)")
+
+
+def run_name(env_id: str, method: str, seed: int) -> str:
+    """The folder of one run of a study: ``{env}__{method}__s{seed}``, readable by a person.
+
+    Characters that do not belong in a folder name (the ``:`` of a module-qualified id) become
+    ``_``.
+    """
+    env = re.sub(r"[^A-Za-z0-9._-]", "_", env_id)
+    return f"{env}__{method}__s{int(seed)}"
+
+
+class StudyDir:
+    """A study directory on disk (``baselines study run``): its runs, its state, its report.
+
+    Args:
+        path: The directory (it need not exist yet).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = os.fspath(path)
+
+    def __repr__(self) -> str:
+        return f"StudyDir({self.path!r})"
+
+    def __fspath__(self) -> str:
+        return self.path
+
+    def file(self, name: str) -> str:
+        """Path of the file ``name`` inside the directory."""
+        return os.path.join(self.path, name)
+
+    def exists(self) -> bool:
+        """Whether the directory exists."""
+        return os.path.isdir(self.path)
+
+    def run(self, name: str) -> RunDir:
+        """The directory of the run ``name`` (see :func:`run_name`)."""
+        return RunDir(self.file(name))
+
+    def state(self) -> dict[str, Any] | None:
+        """``study.json`` (the validated spec and the status of every run), or None."""
+        if not os.path.exists(self.file(STUDY)):
+            return None
+        return read_json(
+            self.file(STUDY), "Delete it: the next `baselines study run` rebuilds it from the runs."
+        )
+
+    def create(self, spec_text: str) -> None:
+        """Make the directory and keep the spec as given (``spec.toml``)."""
+        os.makedirs(self.path, exist_ok=True)
+        tmp = f"{self.file(STUDY_SPEC)}.tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(spec_text)
+        os.replace(tmp, self.file(STUDY_SPEC))
+
+    def write_state(self, state: dict[str, Any]) -> None:
+        """Write ``study.json`` (atomically)."""
+        write_json_atomic(self.file(STUDY), state)
+
+    def figure(self, name: str) -> str:
+        """Path of the report's figure ``name`` (:data:`FIG_RETURNS`, ...)."""
+        return self.file(name)
+
+    def write_summary(self, text: str) -> str:
+        """Write the report's ``summary.md``; return its path."""
+        tmp = f"{self.file(SUMMARY)}.tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, self.file(SUMMARY))
+        return self.file(SUMMARY)
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold ``study.lock`` while working on the study: a second ``baselines study run`` of
+        the same directory is refused instead of writing the same runs at the same time.
+
+        Raises:
+            RunDirError: If a live process holds the lock.
+        """
+        path = self.file(STUDY_LOCK)
+        if os.path.exists(path):
+            try:
+                with open(path, encoding="utf-8") as f:
+                    pid = int(f.read().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _process_alive(pid):
+                raise RunDirError(
+                    f"{self.path} is being run by another process (pid {pid}); wait for it or "
+                    f"stop it. If no such run is going, delete {path}"
+                )
+        os.makedirs(self.path, exist_ok=True)
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(str(os.getpid()))
+        os.replace(tmp, path)
+        try:
+            yield
+        finally:
+            with contextlib.suppress(OSError):
+                os.remove(path)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # alive, but another user's
+    return True
 
 
 def _progress_part(name: str) -> int | None:

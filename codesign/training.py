@@ -10,9 +10,10 @@ co-design callback and checkpoints, interrupt-safe) and :func:`_finish` (the fin
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -32,6 +33,7 @@ from codesign.envs import (
     VECS,
     DesignVecNormalize,
     check_design_env,
+    check_env_kwargs,
     make_env,
     make_vec_env,
 )
@@ -64,6 +66,7 @@ class _Setup:
     run: RunDir | None
     resume: bool
     wall_time_before_s: float = 0.0
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def train(
@@ -80,6 +83,7 @@ def train(
     callbacks: Callable[[CoDesignCallback], list[BaseCallback]] | None = None,
     command: list[str] | None = None,
     torch_threads: int | None = TORCH_THREADS,
+    env_kwargs: Mapping[str, Any] | None = None,
     **overrides: Any,
 ) -> RunResult:
     """Run co-design on ``env_id`` for ``total_timesteps`` training steps.
@@ -100,20 +104,23 @@ def train(
         command: The command line to record in config.json.
         torch_threads: Sets ``torch.set_num_threads`` for this process (None leaves it); see
             :data:`codesign.envs.TORCH_THREADS`.
+        env_kwargs: Keywords of every env of the run (training, pruning, histograms, the final
+            score), such as ``{"healthy_reward": 0.5}``; recorded in ``config.json``. A resumed
+            run keeps its own (None), and refuses others.
         **overrides: Any :class:`Preset` field (``schedule={"warmup": 0.2}``, ``prune_designs=20``).
 
     Returns:
         The result; also written to ``out/final.json``.
 
     Raises:
-        ValueError: On a bad id, an env without the design API, bad settings, a budget too small
-            for the schedule, an existing run directory without ``resume``, or a run directory
-            that cannot be resumed, before training.
+        ValueError: On a bad id, an env without the design API, env keywords the env refuses,
+            bad settings, a budget too small for the schedule, an existing run directory
+            without ``resume``, or a run directory that cannot be resumed, before training.
     """
     start = time.perf_counter()
     setup = _resolve(
         env_id, total_timesteps, seed, out, preset, n_envs, vec, resume, checkpoint_every,
-        eval_envs, overrides,
+        eval_envs, overrides, env_kwargs,
     )  # fmt: skip
     start -= setup.wall_time_before_s
     if torch_threads is not None:
@@ -139,9 +146,12 @@ def _resolve(
     checkpoint_every: int | None,
     eval_envs: int,
     overrides: dict[str, Any],
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> _Setup:
     """Settings and options of the run, all validated; nothing is written."""
     run = RunDir(out) if out is not None else None
+    given_env_kwargs = None if env_kwargs is None else check_env_kwargs(env_kwargs)
+    env_kwargs = given_env_kwargs or {}
     total_timesteps = int(total_timesteps)
     wall_time_before_s = 0.0
     overrides = {**overrides, "n_envs": n_envs}
@@ -166,6 +176,14 @@ def _resolve(
                 f"a resumed run keeps the settings in its config.json; {sorted(changed)} differ "
                 "from them: drop those options, or start a new run"
             )
+        # Directories written before env keywords existed were made without any.
+        saved = dict(config.get("env_kwargs") or {})
+        if given_env_kwargs is not None and given_env_kwargs != saved:
+            raise ValueError(
+                f"a resumed run keeps its env keywords; {out} was made with env_kwargs={saved}, "
+                f"not {given_env_kwargs}: drop --env-kwargs, or start a new run"
+            )
+        env_kwargs = saved
         seed, vec = int(config["seed"]), config["vec"]
         checkpoint_every = int(config["checkpoint_every"])
         eval_envs = int(config["eval_envs"])
@@ -177,7 +195,7 @@ def _resolve(
                 f"run directory {out} already exists; choose another --out, or pass --resume "
                 "to continue it"
             )
-    space = check_design_env(env_id)
+    space = check_design_env(env_id, env_kwargs)
     if total_timesteps <= 0:
         raise ValueError(f"total_timesteps={total_timesteps} must be positive")
     settings.schedule.validate(total_timesteps, settings.rollout_size)
@@ -192,7 +210,7 @@ def _resolve(
         raise ValueError(f"checkpoint_every={checkpoint_every} must be positive")
     return _Setup(
         env_id, total_timesteps, int(seed), vec, checkpoint_every, eval_envs, settings, space,
-        run, resume, wall_time_before_s,
+        run, resume, wall_time_before_s, env_kwargs,
     )  # fmt: skip
 
 
@@ -209,7 +227,7 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
         distribution,
         setup.space,
         setup.total_timesteps,
-        partial(make_env, setup.env_id),
+        partial(make_env, setup.env_id, **setup.env_kwargs),
         schedule=s.schedule,
         design_optim=s.design_optim,
         design_batch=s.design_batch,
@@ -223,7 +241,9 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
         run_dir=run,
         seed=setup.seed + DESIGN_EVAL_SEED_OFFSET,
     )
-    venv: VecEnv = make_vec_env(setup.env_id, s.n_envs, vec=setup.vec, seed=setup.seed)
+    venv: VecEnv = make_vec_env(
+        setup.env_id, s.n_envs, vec=setup.vec, seed=setup.seed, env_kwargs=setup.env_kwargs
+    )
     try:
         if setup.resume and run is not None and run.has_checkpoint:
             model, venv, state = run.load_checkpoint(venv)
@@ -245,6 +265,7 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
                         s,
                         setup.space,
                         command,
+                        env_kwargs=setup.env_kwargs,
                         vec=setup.vec,
                         checkpoint_every=setup.checkpoint_every,
                         eval_envs=setup.eval_envs,
@@ -344,6 +365,7 @@ def _finish(model: PPO, codesign: CoDesignCallback, setup: _Setup, start: float)
         setup.settings,
         setup.eval_envs,
         setup.seed + FINAL_EVAL_SEED_OFFSET,
+        env_kwargs=setup.env_kwargs,
     )
     result = RunResult(
         env_id=setup.env_id,

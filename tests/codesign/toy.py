@@ -1,8 +1,9 @@
 """A toy design-dependent env with a known best design: small, fast, no MuJoCo.
 
 The design is two numbers in [0, 1]; an episode lasts ``LENGTH`` steps and each step pays
-``1 - |u - U_BEST|^2 - 0.1 a^2``, with ``u`` the normalized design, so the best design is
-``U_BEST`` whatever the policy does, and the policy's best action is 0.
+``1 - |u - U_BEST|^2 - 0.1 a^2 + bonus``, with ``u`` the normalized design, so the best design is
+``U_BEST`` whatever the policy does, and the policy's best action is 0. ``bonus`` (an env
+keyword, default 0) lets tests see which envs were made with which env keywords.
 """
 
 from __future__ import annotations
@@ -38,12 +39,16 @@ TOTAL = 24576
 #: Every seed given to a toy env's reset() in this process, in order (for tests of the
 #: evaluation protocol's seeds).
 RESET_SEEDS: list[int] = []
+#: The ``bonus`` of every toy env made in this process, in order (for tests of env keywords).
+BONUSES: list[float] = []
 
 
 class ToyDesignEnv(DesignAPI, gym.Env):
     """See the module docstring."""
 
-    def __init__(self, design=None) -> None:
+    def __init__(self, design=None, bonus: float = 0.0) -> None:
+        BONUSES.append(bonus)
+        self.bonus = float(bonus)
         self._init_design(design)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float64)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -71,6 +76,7 @@ class ToyDesignEnv(DesignAPI, gym.Env):
         self._t += 1
         u = SPACE.normalize(self._design)
         reward = 1.0 - float(np.sum((u - U_BEST) ** 2)) - 0.1 * float(np.sum(np.square(action)))
+        reward += self.bonus
         return self._obs(), reward, False, self._t >= LENGTH, self._info({})
 
 
