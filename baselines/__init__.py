@@ -5,23 +5,32 @@ protocol (imported from ``codesign``), on local processes or a Ray cluster::
 
     from baselines import run_baseline
     final = run_baseline("random", "MorphHopper-v0", timesteps=2_000_000, seed=0, out="runs/rnd")
+
+Also: :func:`retrain` (PPO from scratch on the design another run found) and studies
+(:mod:`baselines.study`: many runs from a TOML spec, and their statistics).
 """
 
 from baselines.compare import load_runs, markdown_table, plot
-from baselines.executors import LocalExecutor, RayExecutor, make_executor
+from baselines.executors import LocalExecutor, RayExecutor, SerialExecutor, make_executor
+from baselines.study import parse_spec, report, run_study
 from baselines.sweep import RANDOM_BUDGET_FACTOR, Sweep, ppo_trial, run_baseline
-from baselines.trainer import train_fixed_design
+from baselines.trainer import retrain, train_fixed_design
 
 __all__ = [
     "LocalExecutor",
     "RANDOM_BUDGET_FACTOR",
     "RayExecutor",
+    "SerialExecutor",
     "Sweep",
     "load_runs",
     "make_executor",
     "markdown_table",
+    "parse_spec",
     "plot",
     "ppo_trial",
+    "report",
+    "retrain",
     "run_baseline",
+    "run_study",
     "train_fixed_design",
 ]

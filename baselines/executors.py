@@ -1,20 +1,35 @@
 """Where trials run: local processes, or a Ray cluster, through the same code path.
 
 A trial is ``trial_fn(spec)`` with a top-level (picklable) ``trial_fn`` and a JSON-ready
-``spec`` dict. An executor runs a batch of them and yields ``(spec, outcome)`` as each finishes;
-an outcome is ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ...,
-"traceback": ...}``: a trial that raises never stops the others.
+``spec`` dict. An executor runs a batch of them and yields ``(spec, outcome)`` as each finishes
+(:meth:`map`), or takes them one at a time and reports each as it ends (:meth:`submit`,
+:meth:`next_done`: a study schedules a run once the run it depends on has finished); an outcome
+is ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ..., "traceback":
+...}``: a trial that raises never stops the others.
+
+- :class:`LocalExecutor`: local worker processes. A worker whose parent process dies stops, so
+  that a killed sweep or study leaves no orphan writing into the directory the next attempt
+  works on.
+- :class:`RayExecutor`: Ray tasks, on a local instance or a cluster.
+- :class:`SerialExecutor`: in this process, one after another (a sweep run inside a study's
+  worker).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 TrialFn = Callable[[dict[str, Any]], dict[str, Any]]
+#: Seconds between a local worker's checks that its parent is alive.
+PARENT_CHECK_S = 2.0
 
 
 def run_trial(trial_fn: TrialFn, spec: dict[str, Any]) -> dict[str, Any]:
@@ -29,7 +44,64 @@ def run_trial(trial_fn: TrialFn, spec: dict[str, Any]) -> dict[str, Any]:
         }
 
 
-class LocalExecutor:
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: end this worker when the process that started the pool is gone.
+
+    Two signs, as either can come first: ``parent`` no longer exists, or this worker was
+    handed to another parent (the forkserver it was forked from exits with ``parent``).
+    """
+    forked_by = os.getppid()
+
+    def gone() -> bool:
+        if os.getppid() != forked_by:
+            return True
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            pass
+        return False
+
+    def watch() -> None:
+        while not gone():
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)  # what this worker was writing is atomic, or redone on resume
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
+class _Queue:
+    """The bookkeeping shared by the executors: submitted work, and map() built on it."""
+
+    def map(
+        self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]
+    ) -> Iterator[tuple[dict, dict]]:
+        """Run every spec; yield ``(spec, outcome)`` in the order they finish.
+
+        Do not mix with :meth:`submit` on the same executor while it runs: it waits for
+        everything submitted.
+        """
+        for spec in specs:
+            self.submit(trial_fn, spec)
+        for _ in specs:
+            yield self.next_done()
+
+    def submit(self, trial_fn: TrialFn, spec: dict[str, Any]) -> None:  # pragma: no cover
+        """Start ``trial_fn(spec)``; :meth:`next_done` reports it."""
+        raise NotImplementedError
+
+    def next_done(self) -> tuple[dict, dict]:  # pragma: no cover
+        """Wait for a submitted trial to end; return ``(spec, outcome)``."""
+        raise NotImplementedError
+
+    @property
+    def pending(self) -> int:  # pragma: no cover
+        """Trials submitted and not yet reported by :meth:`next_done`."""
+        raise NotImplementedError
+
+
+class LocalExecutor(_Queue):
     """Trials in local worker processes (``workers`` at a time).
 
     Args:
@@ -41,30 +113,96 @@ class LocalExecutor:
             raise ValueError(f"workers={workers} must be >= 1")
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
+        self._futures: dict[Future, dict[str, Any]] = {}
 
-    def map(
-        self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]
-    ) -> Iterator[tuple[dict, dict]]:
-        """Run every spec; yield ``(spec, outcome)`` in the order they finish."""
-        if not specs:
-            return
+    def submit(self, trial_fn: TrialFn, spec: dict[str, Any]) -> None:
+        """Start ``trial_fn(spec)`` in a worker process (queued while all are busy)."""
         if self._pool is None:
             # One pool for the executor's life: Bayesian optimization maps one small batch at a
             # time, and a worker's start (importing torch, MuJoCo) costs about a second.
             context = multiprocessing.get_context("forkserver")
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
-        futures = {self._pool.submit(run_trial, trial_fn, spec): spec for spec in specs}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=context,
+                initializer=_exit_with_parent,
+                initargs=(os.getpid(),),
+            )
+        self._futures[self._pool.submit(run_trial, trial_fn, spec)] = spec
+
+    def next_done(self) -> tuple[dict, dict]:
+        """Wait for a submitted trial to end; return ``(spec, outcome)``.
+
+        A worker process that dies (killed, out of memory) breaks the pool: the trials it held
+        and those in flight beside it are reported as failed, and the next submission starts a
+        new pool.
+        """
+        if not self._futures:
+            raise RuntimeError("next_done() with nothing submitted")
+        done, _ = wait(self._futures, return_when=FIRST_COMPLETED)
+        future = min(done, key=lambda f: list(self._futures).index(f))  # the earliest submitted
+        spec = self._futures.pop(future)
+        try:
+            return spec, future.result()
+        except BrokenProcessPool as err:
+            if self._pool is not None:
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+            return spec, {
+                "status": "failed",
+                "error": (
+                    f"BrokenProcessPool: the worker process died abruptly ({err}): killed, or out "
+                    "of memory; trials in flight beside it failed with it. Run again to retry"
+                ),
+                "traceback": "".join(traceback.format_exception(err)),
+            }
+
+    @property
+    def pending(self) -> int:
+        """Trials submitted and not yet reported."""
+        return len(self._futures)
 
     def close(self) -> None:
         """Stop the worker processes."""
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.shutdown(cancel_futures=True)
             self._pool = None
+        self._futures.clear()
 
 
-class RayExecutor:
+class SerialExecutor(_Queue):
+    """Trials in this process, one after another, when :meth:`next_done` asks for them.
+
+    A sweep that runs inside a study's worker uses it: the study already keeps every worker
+    busy with one run.
+    """
+
+    workers = 1
+
+    def __init__(self) -> None:
+        self._queue: list[tuple[TrialFn, dict[str, Any]]] = []
+
+    def submit(self, trial_fn: TrialFn, spec: dict[str, Any]) -> None:
+        """Queue ``trial_fn(spec)``."""
+        self._queue.append((trial_fn, spec))
+
+    def next_done(self) -> tuple[dict, dict]:
+        """Run the earliest queued trial; return ``(spec, outcome)``."""
+        if not self._queue:
+            raise RuntimeError("next_done() with nothing submitted")
+        trial_fn, spec = self._queue.pop(0)
+        return spec, run_trial(trial_fn, spec)
+
+    @property
+    def pending(self) -> int:
+        """Trials queued."""
+        return len(self._queue)
+
+    def close(self) -> None:
+        """Forget the queue."""
+        self._queue.clear()
+
+
+class RayExecutor(_Queue):
     """Trials as Ray tasks, on a local Ray instance or the cluster at ``address``.
 
     Args:
@@ -92,21 +230,30 @@ class RayExecutor:
             else:
                 ray.init(num_cpus=num_cpus, **kwargs)
             self._started = True
+        self.workers = int(num_cpus or ray.cluster_resources().get("CPU", 1) // cpus_per_trial)
         self._remote = ray.remote(num_cpus=cpus_per_trial)(run_trial)
+        self._refs: dict[Any, dict[str, Any]] = {}
 
-    def map(
-        self, trial_fn: TrialFn, specs: Sequence[dict[str, Any]]
-    ) -> Iterator[tuple[dict, dict]]:
-        """Run every spec as a Ray task; yield ``(spec, outcome)`` in the order they finish."""
-        ray = self._ray
-        pending = {self._remote.remote(trial_fn, spec): spec for spec in specs}
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                yield pending.pop(ref), ray.get(ref)
+    def submit(self, trial_fn: TrialFn, spec: dict[str, Any]) -> None:
+        """Start ``trial_fn(spec)`` as a Ray task."""
+        self._refs[self._remote.remote(trial_fn, spec)] = spec
+
+    def next_done(self) -> tuple[dict, dict]:
+        """Wait for a submitted task to end; return ``(spec, outcome)``."""
+        if not self._refs:
+            raise RuntimeError("next_done() with nothing submitted")
+        done, _ = self._ray.wait(list(self._refs), num_returns=1)
+        ref = done[0]
+        return self._refs.pop(ref), self._ray.get(ref)
+
+    @property
+    def pending(self) -> int:
+        """Tasks submitted and not yet reported."""
+        return len(self._refs)
 
     def close(self) -> None:
         """Shut down the Ray instance if this executor started it."""
+        self._refs.clear()
         if self._started:
             self._ray.shutdown()
             self._started = False

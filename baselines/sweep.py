@@ -9,36 +9,57 @@
   default T / 10, so about 10 designs in T as in the paper) and returns its mean evaluation
   return. With several workers it asks for a batch of points.
 
+No winner's curse: random search and Bayesian optimization score their trials on the seeds of
+choices (:func:`codesign.evaluation.selection_scores`, the protocol's number of episodes), choose
+the best by that score, then score the chosen trial's design and policy again on fresh seeds
+(:func:`codesign.evaluation.final_scores`). Their ``final.json`` reports the re-evaluation
+(``return_mean``, ...) beside the score that chose it (``selection_return_mean``); the trials'
+records keep their selection scores. Every evaluation step (Bayesian optimization's objective
+episodes, the re-evaluation) is counted in ``timesteps_eval``. The ``default`` baseline chooses
+nothing: its one trial is scored by the protocol directly.
+
 A sweep directory (its files are those of :mod:`codesign.rundir`)::
 
     sweep.json                 the settings
-    trials/tNNN/               each trial: config.json, progress.csv, final.json (or failed.json)
+    trials/tNNN/               each trial: config.json, progress.csv, checkpoint/ (its final
+                               policy), final.json (or failed.json)
     trials.csv                 one row per trial: id, status, return, design
     bayesopt.json              (bayesopt) every evaluated point and value, after each evaluation
-    final.json                 the best trial's design and return; steps summed over all trials
+    reevaluation.json          (random, bayesopt) the best trial scored again on fresh seeds
+    final.json                 the best trial's design and (re-evaluated) return; steps summed
+                               over all trials and the re-evaluation
 
-Running the same sweep again skips the trials that finished (their final.json is kept).
+Running the same sweep again skips the trials that finished (their final.json is kept) and a
+re-evaluation already done.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from baselines.executors import LocalExecutor, TrialFn
-from codesign.envs import check_design_env
+from codesign.envs import check_design_env, check_env_kwargs
+from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET
 from codesign.presets import DEFAULT_PRESET
 from codesign.rundir import RunDir, RunResult
 from gym_morph import DesignSpace
 
 #: The paper gives random sampling three times the method's budget.
 RANDOM_BUDGET_FACTOR = 3
+#: The paper gives Bayesian optimization the method's budget ("about 10 designs").
+BAYESOPT_BUDGET_FACTOR = 1
 #: Default budget of one trial of random search and Bayesian optimization, as a fraction of T.
 DESIGN_FRACTION = 0.1
+#: The methods that choose among trials, and so re-evaluate the chosen one on fresh seeds.
+SEARCHES = ("random", "bayesopt")
+#: Settings that sweeps of older versions did not record, and what their absence meant.
+_SETTINGS_BEFORE = {"env_kwargs": {}, "reevaluate": False}
 
 
 def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
@@ -54,8 +75,35 @@ def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
         preset=spec["preset"],
         method=spec["method"],
         extra={"trial": spec["trial"], "u": spec["u"]},
+        evaluation=spec.get("evaluation", "final"),
+        env_kwargs=spec.get("env_kwargs"),
+        command=spec.get("command"),
         **spec.get("overrides", {}),
     ).to_dict()
+
+
+def ppo_reevaluation(spec: dict[str, Any]) -> dict[str, Any]:
+    """The chosen trial's design and final policy scored again by the protocol, on the seeds of
+    final scores (``spec``: ``trial_dir``, ``seed``, ``env_kwargs``).
+
+    Returns:
+        The scores of :func:`codesign.evaluation.final_scores` and ``eval_episodes``.
+    """
+    from codesign.envs import check_design_env
+    from codesign.evaluation import final_scores
+    from codesign.presets import resolve_settings
+
+    trial = RunDir(spec["trial_dir"])
+    record = trial.final()
+    settings = resolve_settings(trial.config()["preset"])
+    model, normalizer = trial.load_policy()
+    env_kwargs = spec.get("env_kwargs") or {}
+    design = check_design_env(record.env_id, env_kwargs).validate(record.design)
+    scores = final_scores(
+        model, record.env_id, design, settings, EVAL_ENVS, int(spec["seed"]),
+        normalizer=normalizer, env_kwargs=env_kwargs,
+    )  # fmt: skip
+    return {**scores, "eval_episodes": settings.eval_episodes}
 
 
 class Sweep:
@@ -67,6 +115,8 @@ class Sweep:
         trial_fn: Runs one trial spec (top-level, picklable).
         executor: Where trials run.
         progress: Show a progress bar over trials.
+        reevaluate_fn: Scores the chosen trial again (top-level, picklable; see
+            :func:`ppo_reevaluation`).
     """
 
     def __init__(
@@ -76,14 +126,17 @@ class Sweep:
         trial_fn: TrialFn = ppo_trial,
         executor: Any = None,
         progress: bool = False,
+        reevaluate_fn: TrialFn = ppo_reevaluation,
     ) -> None:
         self.out = out
         self.dir = RunDir(out)
         self.trial_fn = trial_fn
+        self.reevaluate_fn = reevaluate_fn
         self.executor = executor if executor is not None else LocalExecutor(1)
         self.progress = progress
         saved = self.dir.sweep_settings()
         if saved is not None:
+            saved = {**_SETTINGS_BEFORE, **saved}
             if saved != json.loads(json.dumps(settings)):
                 changed = sorted(
                     k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k)
@@ -156,8 +209,16 @@ class Sweep:
             return None
         return max(self.records.values(), key=lambda r: r["return_mean"])
 
-    def finish(self, method: str, seed: int) -> RunResult:
-        """Write ``trials.csv`` and the sweep's ``final.json``; return the latter."""
+    def finish(self, method: str, seed: int, reevaluate: bool = False) -> RunResult:
+        """Write ``trials.csv`` and the sweep's ``final.json``; return the latter.
+
+        With ``reevaluate`` (a search), the best trial by its selection score is scored again
+        on fresh seeds (through the executor, once: ``reevaluation.json`` keeps it), and
+        ``final.json`` reports that score, with the selection score beside it.
+
+        Raises:
+            RuntimeError: If every trial failed, or the re-evaluation did.
+        """
         rows = []
         for trial in sorted(set(self.records) | set(self.failures)):
             record = self.records.get(trial)
@@ -168,6 +229,7 @@ class Sweep:
                     "return_mean": record["return_mean"] if record else "",
                     "return_std": record["return_std"] if record else "",
                     "design": json.dumps(record["design"]) if record else "",
+                    "eval_seeds": record.get("eval_seeds", "final") if record else "",
                     "error": "" if record else self.failures[trial]["error"],
                 }
             )
@@ -189,15 +251,57 @@ class Sweep:
         final.timesteps_train = int(sum(r["timesteps_train"] for r in records))
         final.timesteps_eval = int(sum(r["timesteps_eval"] for r in records))
         final.wall_time_s = float(sum(r["wall_time_s"] for r in records))
+        if reevaluate:
+            again = self._reevaluate(best)
+            scores = again["scores"]
+            final.extra["selection_return_mean"] = best["return_mean"]
+            final.extra["selection_return_std"] = best["return_std"]
+            final.return_mean, final.return_std = scores["return_mean"], scores["return_std"]
+            final.stochastic_return_mean = scores["stochastic_return_mean"]
+            final.stochastic_return_std = scores["stochastic_return_std"]
+            final.eval_episodes = int(scores["eval_episodes"])
+            final.timesteps_eval += int(scores["timesteps_eval"])
+            final.wall_time_s += float(again["wall_time_s"])
         self.dir.write_final(final)
         return final
+
+    def _reevaluate(self, best: dict[str, Any]) -> dict[str, Any]:
+        """The best trial's re-evaluation: done once, kept in ``reevaluation.json``."""
+        done = self.dir.reevaluation()
+        if done is not None and done["trial"] == best["trial"] and done["design"] == best["design"]:
+            return done
+        spec = {
+            "trial": best["trial"],
+            "trial_dir": self.trial_dir(best["trial"]).path,
+            "seed": int(best["seed"]) + FINAL_EVAL_SEED_OFFSET,
+            "env_kwargs": self.settings.get("env_kwargs", {}),
+        }
+        start = time.perf_counter()
+        ((_, outcome),) = self.executor.map(self.reevaluate_fn, [spec])
+        if outcome["status"] != "ok":
+            raise RuntimeError(
+                f"re-evaluating the best trial {best['trial']} of {self.out} failed: "
+                f"{outcome['error']}; repeat the command to try again"
+            )
+        record = {
+            "trial": best["trial"],
+            "design": best["design"],
+            "seed": spec["seed"],
+            "scores": outcome["record"],
+            "wall_time_s": time.perf_counter() - start,
+        }
+        self.dir.write_reevaluation(record)
+        return record
 
     def close(self) -> None:
         """Release the executor."""
         self.executor.close()
 
 
-def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides):
+def _spec(
+    env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides, env_kwargs,
+    command,
+):  # fmt: skip
     u = None if design_u is None else [float(v) for v in design_u]
     design = None if u is None else space.as_dict(space.from_unit(u))
     return {
@@ -211,6 +315,9 @@ def _spec(env_id, trial, design_u, space, timesteps, seed, preset, method, out, 
         "method": method,
         "out": RunDir(out).trial(trial).path,
         "overrides": overrides,
+        "evaluation": "selection" if method in SEARCHES else "final",
+        "env_kwargs": env_kwargs,
+        "command": command,
     }
 
 
@@ -243,6 +350,9 @@ def run_baseline(
     space: DesignSpace | None = None,
     n_initial_points: int = 3,
     progress: bool = False,
+    env_kwargs: Mapping[str, Any] | None = None,
+    reevaluate_fn: TrialFn = ppo_reevaluation,
+    command: list[str] | None = None,
     **overrides: Any,
 ) -> RunResult:
     """Run one baseline; return its result (also its ``final.json``).
@@ -254,8 +364,9 @@ def run_baseline(
         seed: Seeds the design draws, the optimizer and every trial.
         out: The sweep directory (resumed if it holds the same sweep).
         design_timesteps: Budget of one trial (``random``, ``bayesopt``; default T / 10).
-        total_timesteps: Budget of the whole sweep (default: 3 T for ``random``, T for
-            ``bayesopt``; ``default`` always uses T in one trial).
+        total_timesteps: Budget of the whole sweep (default: :data:`RANDOM_BUDGET_FACTOR` T
+            for ``random``, :data:`BAYESOPT_BUDGET_FACTOR` T for ``bayesopt``; ``default``
+            always uses T in one trial).
         preset: The PPO preset (the method's).
         executor: A :mod:`baselines.executors` executor; default local processes.
         workers: Trials at once (also the size of Bayesian optimization's batches).
@@ -263,6 +374,9 @@ def run_baseline(
         space: The design space (default: read from ``env_id``).
         n_initial_points: Random points before the GP proposes (``bayesopt``).
         progress: Show a progress bar over trials.
+        env_kwargs: Keywords of every env of every trial (and of the re-evaluation).
+        reevaluate_fn: Scores the chosen trial again (tests pass synthetic ones).
+        command: The command line, recorded in every trial's ``config.json``.
         **overrides: Preset fields for every trial.
     """
     if method not in ("default", "random", "bayesopt"):
@@ -271,11 +385,12 @@ def run_baseline(
         raise ValueError(f"timesteps={timesteps} must be positive")
     if workers < 1:
         raise ValueError(f"workers={workers} must be >= 1")
-    space = space if space is not None else check_design_env(env_id)
+    env_kwargs = check_env_kwargs(env_kwargs)
+    space = space if space is not None else check_design_env(env_id, env_kwargs)
     if method == "default":
         design_timesteps, total = int(timesteps), int(timesteps)
     else:
-        factor = RANDOM_BUDGET_FACTOR if method == "random" else 1
+        factor = RANDOM_BUDGET_FACTOR if method == "random" else BAYESOPT_BUDGET_FACTOR
         design_timesteps, total = _budgets(timesteps, design_timesteps, total_timesteps, factor)
     n_trials = total // design_timesteps
     settings = {
@@ -289,12 +404,16 @@ def run_baseline(
         "preset": preset,
         "overrides": overrides,
         "n_initial_points": n_initial_points if method == "bayesopt" else None,
+        "env_kwargs": env_kwargs,
+        "reevaluate": method in SEARCHES,
     }
-    sweep = Sweep(out, settings, trial_fn, executor or LocalExecutor(workers), progress)
+    executor = executor or LocalExecutor(workers)
+    sweep = Sweep(out, settings, trial_fn, executor, progress, reevaluate_fn)
     bar = tqdm(total=n_trials, unit="trial", desc=method, disable=not progress)
     spec = lambda trial, u, i: _spec(  # noqa: E731
-        env_id, trial, u, space, design_timesteps, seed * 1000 + i, preset, method, out, overrides
-    )
+        env_id, trial, u, space, design_timesteps, seed * 1000 + i, preset, method, out,
+        overrides, env_kwargs, command,
+    )  # fmt: skip
     try:
         if method == "default":
             sweep.run([spec("t000", None, 0)], bar)
@@ -304,7 +423,7 @@ def run_baseline(
             sweep.run([spec(f"t{i:03d}", us[i], i) for i in range(n_trials)], bar)
         else:
             _bayesopt(sweep, space, n_trials, workers, seed, n_initial_points, spec, bar)
-        return sweep.finish(method, seed)
+        return sweep.finish(method, seed, reevaluate=method in SEARCHES)
     finally:
         bar.close()
         sweep.close()

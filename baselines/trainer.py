@@ -2,22 +2,40 @@
 
 It imports everything that must match co-design (settings resolution, policy setup, observation
 scaling, evaluation protocol, run-directory format, result record) from ``codesign``, so a
-baseline differs from the method only in how the body is chosen.
+baseline differs from the method only in how the body is chosen. :func:`retrain` is the same
+trainer on the design another run found: it tells a good body apart from the policy that found
+it.
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import torch
 from stable_baselines3.common.logger import configure
 
-from codesign.envs import TORCH_THREADS, check_design_env, make_vec_env
-from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, final_scores
+from codesign.envs import TORCH_THREADS, check_design_env, check_env_kwargs, make_vec_env
+from codesign.evaluation import (
+    DESIGN_EVAL_SEED_OFFSET,
+    EVAL_ENVS,
+    FINAL_EVAL_SEED_OFFSET,
+    final_scores,
+    selection_scores,
+)
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
-from codesign.rundir import RunDir, RunResult, make_config
+from codesign.rundir import RunDir, RunDirError, RunResult, make_config
 from codesign.training import build_ppo
+
+logger = logging.getLogger(__name__)
+
+#: How a trial is scored: ``final`` by the protocol on the final-score seeds (a run whose score
+#: is reported as it is: ``default``, ``retrain``), ``selection`` on the seeds of choices (a
+#: search's trial, re-evaluated on fresh seeds if it is chosen).
+EVALUATIONS = ("final", "selection")
 
 
 def train_fixed_design(
@@ -26,12 +44,15 @@ def train_fixed_design(
     total_timesteps: int,
     seed: int = 0,
     out: str | None = None,
-    preset: str | Preset = DEFAULT_PRESET,
+    preset: str | Preset | Mapping[str, Any] = DEFAULT_PRESET,
     method: str = "default",
     n_envs: int | None = None,
     eval_envs: int = EVAL_ENVS,
     torch_threads: int | None = TORCH_THREADS,
     extra: dict[str, Any] | None = None,
+    evaluation: str = "final",
+    env_kwargs: Mapping[str, Any] | None = None,
+    command: list[str] | None = None,
     **overrides: Any,
 ) -> RunResult:
     """Train PPO on ``design`` for ``total_timesteps`` steps and evaluate the final policy.
@@ -41,21 +62,33 @@ def train_fixed_design(
         design: The body (array or dict name -> value, physical units); None is the default.
         total_timesteps: PPO training steps.
         seed: Seeds PPO, the envs and the evaluation.
-        out: Trial directory (``config.json``, ``progress.csv``, ``final.json``); None: nothing.
-        preset: Preset name or :class:`~codesign.presets.Preset` (the method's, by default).
+        out: Trial directory (``config.json``, ``progress.csv``, ``checkpoint/`` with the final
+            policy, ``final.json``); None keeps nothing.
+        preset: Preset name, :class:`~codesign.presets.Preset` or saved preset (the method's,
+            by default).
         method: What to write as ``method`` in the record (``default``, ``random``, ...).
         n_envs: Overrides the preset's number of envs.
         eval_envs: Evaluation envs stepped together.
         torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
-        extra: More keys for the record (a trial id, the normalized design, ...).
+        extra: More keys for the record and ``config.json`` (a trial id, the normalized
+            design, a retrain's source, ...).
+        evaluation: ``"final"`` (:func:`~codesign.evaluation.final_scores`) or
+            ``"selection"`` (:func:`~codesign.evaluation.selection_scores`, for a search's
+            trial); see :data:`EVALUATIONS`.
+        env_kwargs: Keywords of every env (training and evaluation); recorded in
+            ``config.json``.
+        command: The command line to record in ``config.json`` (default: this process's).
         **overrides: :class:`~codesign.presets.Preset` fields.
 
     Returns:
         The result, also written to ``out/final.json`` (the keys of every ``final.json``, then
-        ``extra``).
+        ``eval_seeds`` and ``extra``).
     """
     start = time.perf_counter()
-    space = check_design_env(env_id)
+    if evaluation not in EVALUATIONS:
+        raise ValueError(f"evaluation={evaluation!r} must be one of {list(EVALUATIONS)}")
+    env_kwargs = check_env_kwargs(env_kwargs)
+    space = check_design_env(env_id, env_kwargs)
     x = space.default.copy() if design is None else space.validate(design)
     settings = resolve_settings(preset, n_envs=n_envs, **overrides)
     if total_timesteps < settings.rollout_size:
@@ -65,20 +98,27 @@ def train_fixed_design(
         )
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
+    extra = {"eval_seeds": evaluation, **(extra or {})}
     run = RunDir(out) if out is not None else None
-    venv = make_vec_env(env_id, settings.n_envs, seed=seed)
+    venv = make_vec_env(env_id, settings.n_envs, seed=seed, env_kwargs=env_kwargs)
     try:
         venv.env_method("set_design", x)  # takes effect at learn()'s first reset
         model = build_ppo(venv, settings, space.dim, seed)
         venv = model.get_env()
         if run is not None:
             config = make_config(
-                env_id, method, seed, total_timesteps, settings, space, design=space.as_dict(x)
-            )
+                env_id, method, seed, total_timesteps, settings, space, command,
+                env_kwargs=env_kwargs, design=space.as_dict(x), **extra,
+            )  # fmt: skip
             run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
             model.set_logger(configure(run.path, ["csv"]))
         model.learn(int(total_timesteps))
-        scores = final_scores(model, env_id, x, settings, eval_envs, seed + FINAL_EVAL_SEED_OFFSET)
+        if run is not None:
+            # The final policy, so that a search can score its chosen trial again.
+            run.save_checkpoint(model, {"num_timesteps": int(model.num_timesteps)})
+        score = final_scores if evaluation == "final" else selection_scores
+        offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
+        scores = score(model, env_id, x, settings, eval_envs, seed + offset, env_kwargs=env_kwargs)
     finally:
         venv.close()
     result = RunResult(
@@ -94,9 +134,103 @@ def train_fixed_design(
         wall_time_s=time.perf_counter() - start,
         stochastic_return_mean=scores["stochastic_return_mean"],
         stochastic_return_std=scores["stochastic_return_std"],
-        extra=dict(extra or {}),
+        extra=extra,
         run_dir=out,
     )
     if run is not None:
         run.write_final(result)
     return result
+
+
+def retrain(
+    run_dir: str,
+    total_timesteps: int,
+    seed: int = 0,
+    out: str | None = None,
+    preset: str | Preset | Mapping[str, Any] | None = None,
+    n_envs: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    eval_envs: int = EVAL_ENVS,
+    torch_threads: int | None = TORCH_THREADS,
+    command: list[str] | None = None,
+    **overrides: Any,
+) -> RunResult:
+    """PPO from scratch on the design in ``run_dir``'s ``final.json``: the design's quality
+    apart from the policy that found it.
+
+    Args:
+        run_dir: A finished run or sweep directory (co-design or any baseline).
+        total_timesteps: PPO training steps.
+        seed: Seeds PPO, the envs and the evaluation.
+        out: The retrain's run directory (a run directory like a trial's). It must not exist,
+            unless it holds an unfinished retrain of the same run, budget and seed (a killed
+            one, which starts again from scratch: it keeps no checkpoint midway).
+        preset: The settings; None takes ``run_dir``'s own (its full preset).
+        n_envs: Overrides the preset's number of envs.
+        env_kwargs: Env keywords; None takes ``run_dir``'s.
+        eval_envs: Evaluation envs stepped together.
+        torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
+        command: The command line to record in ``config.json``.
+        **overrides: :class:`~codesign.presets.Preset` fields, on top of ``preset``.
+
+    Returns:
+        The result, also ``out/final.json``: ``method`` is ``"retrain"`` and ``source`` the run
+        the design came from.
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished run, or ``out`` holds something else.
+        ValueError: On bad settings, before training.
+    """
+    source = RunDir(run_dir)
+    found = source.final()
+    base = source.settings() if preset is None else preset
+    settings = resolve_settings(base, n_envs=n_envs, **overrides)
+    env_kwargs = source.env_kwargs() if env_kwargs is None else check_env_kwargs(env_kwargs)
+    origin = os.path.normpath(source.path)
+    if out is not None:
+        _check_retrain_dir(RunDir(out), origin, found.env_id, total_timesteps, seed, env_kwargs)
+    return train_fixed_design(
+        found.env_id,
+        found.design,
+        int(total_timesteps),
+        seed=seed,
+        out=out,
+        preset=settings,
+        method="retrain",
+        eval_envs=eval_envs,
+        torch_threads=torch_threads,
+        extra={"source": origin},
+        env_kwargs=env_kwargs,
+        command=command,
+    )
+
+
+def _check_retrain_dir(
+    run: RunDir, origin: str, env_id: str, timesteps: int, seed: int, env_kwargs: dict[str, Any]
+) -> None:
+    """Refuse an ``out`` that holds anything but an unfinished retrain of the same run."""
+    if not run.exists():
+        return
+    if run.is_finished:
+        raise RunDirError(
+            f"{run.path} holds a finished run (final.json exists); choose another --out"
+        )
+    if not run.has_config:
+        if os.listdir(run.path):
+            raise RunDirError(f"{run.path} exists and is not a run directory; choose another --out")
+        return
+    config = run.config()
+    same = (
+        config.get("method") == "retrain"
+        and config.get("source") == origin
+        and config.get("env_id") == env_id
+        and int(config.get("total_timesteps", -1)) == int(timesteps)
+        and int(config.get("seed", -1)) == int(seed)
+        and dict(config.get("env_kwargs") or {}) == env_kwargs
+    )
+    if not same:
+        raise RunDirError(
+            f"{run.path} holds another run ({config.get('method')} of {config.get('env_id')}, "
+            f"seed {config.get('seed')}); choose another --out"
+        )
+    logger.info("%s: an unfinished retrain of %s; starting it again", run.path, origin)

@@ -29,10 +29,37 @@ def record(spec, value):
     }
 
 
+def quadratic(u):
+    """100 - 100 |u - U_BEST|^2: the best design is U_BEST."""
+    u = np.zeros(2) if u is None else np.asarray(u)
+    return 100.0 - 100.0 * float(np.sum((u - U_BEST) ** 2))
+
+
 def quadratic_trial(spec):
-    """Return 100 - 100 |u - U_BEST|^2: the best design is U_BEST."""
-    u = np.zeros(2) if spec["u"] is None else np.asarray(spec["u"])
-    return record(spec, 100.0 - 100.0 * float(np.sum((u - U_BEST) ** 2)))
+    """Return :func:`quadratic` of the trial's design."""
+    return record(spec, quadratic(spec["u"]))
+
+
+#: What the synthetic re-evaluation takes off a trial's score (a winner's curse, made visible).
+REEVALUATION_GAP = 7.0
+
+
+def reevaluation(spec):
+    """The re-evaluation of a synthetic trial: its score less :data:`REEVALUATION_GAP`, from the
+    record the trial left (the real one loads the trial's policy)."""
+    import json
+    import os
+
+    with open(os.path.join(spec["trial_dir"], "final.json")) as f:
+        trial = json.load(f)
+    return {
+        "return_mean": trial["return_mean"] - REEVALUATION_GAP,
+        "return_std": 1.0,
+        "stochastic_return_mean": trial["return_mean"] - 2 * REEVALUATION_GAP,
+        "stochastic_return_std": 2.0,
+        "timesteps_eval": 5,
+        "eval_episodes": 3,
+    }
 
 
 def flaky_trial(spec):

@@ -7,7 +7,15 @@ import numpy as np
 import pytest
 
 from baselines import LocalExecutor, RayExecutor, run_baseline
-from tests.baselines.synthetic import SPACE, U_BEST, counting_trial, flaky_trial, quadratic_trial
+from tests.baselines.synthetic import (
+    REEVALUATION_GAP,
+    SPACE,
+    U_BEST,
+    counting_trial,
+    flaky_trial,
+    quadratic_trial,
+    reevaluation,
+)
 
 ENV = "Synthetic-v0"  # never made: the synthetic trials do not touch an env
 
@@ -16,8 +24,9 @@ def synthetic(method, out, trial_fn=quadratic_trial, **kwargs):
     """The baseline's final.json record."""
     kwargs.setdefault("executor", LocalExecutor(2))
     return run_baseline(
-        method, ENV, 1000, seed=0, out=str(out), trial_fn=trial_fn, space=SPACE, **kwargs
-    ).to_dict()
+        method, ENV, 1000, seed=0, out=str(out), trial_fn=trial_fn, space=SPACE,
+        reevaluate_fn=reevaluation, **kwargs,
+    ).to_dict()  # fmt: skip
 
 
 def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
@@ -27,7 +36,9 @@ def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
     assert np.linalg.norm(best_u - U_BEST) < 0.15
     with open(tmp_path / "bo" / "bayesopt.json") as f:
         state = json.load(f)
-    assert len(state["x"]) == 20 and min(state["y"]) == -final["return_mean"]
+    # The sweep chose by the selection scores, and reports the chosen trial's re-evaluation.
+    assert len(state["x"]) == 20 and min(state["y"]) == -final["selection_return_mean"]
+    assert final["return_mean"] == final["selection_return_mean"] - REEVALUATION_GAP
     # and better than random sampling with the same number of evaluations
     rnd = synthetic("random", tmp_path / "rnd", design_timesteps=50, total_timesteps=1000)
     assert final["return_mean"] > rnd["return_mean"]
@@ -116,6 +127,8 @@ def test_ray_executor_gives_the_records_of_the_local_one(tmp_path):
         )
     finally:
         ray_executor.close()
+    # Equal but for the wall time, which now includes the re-evaluation's.
+    assert local.pop("wall_time_s") > 0 and remote.pop("wall_time_s") > 0
     assert local == remote
     for trial in ("t000", "t003"):
         with open(tmp_path / "local" / "trials" / trial / "final.json") as f:

@@ -1,0 +1,63 @@
+"""Run functions for study tests: top-level, so that local worker processes can unpickle them."""
+
+from __future__ import annotations
+
+import os
+
+from baselines.study import run_study_run
+from codesign.rundir import RunDir, RunResult
+from tests.codesign.toy import SPACE
+
+
+def _root(task):
+    # The study directory's parent: where the tests keep their marks and triggers.
+    return os.path.dirname(os.path.dirname(task["out"]))
+
+
+def instrumented_run(task):
+    """:func:`run_study_run`, leaving a mark per call; co-design seed 1 always fails, and a run
+    whose ``interrupt_NAME`` file exists raises KeyboardInterrupt once (as a kill would)."""
+    marks = os.path.join(_root(task), "marks")
+    os.makedirs(marks, exist_ok=True)
+    with open(os.path.join(marks, task["name"]), "a") as f:
+        f.write("ran\n")
+    trigger = os.path.join(_root(task), f"interrupt_{task['name']}")
+    if os.path.exists(trigger):
+        os.remove(trigger)
+        raise KeyboardInterrupt
+    if task["method"] == "codesign" and task["seed"] == 1:
+        raise RuntimeError("simulated crash of co-design seed 1")
+    return run_study_run(task)
+
+
+#: The final return of each constructed run, by method and seed.
+VALUES = {
+    "codesign": [2662.0, 2836.0, 1714.0, 2101.0, 2499.0],
+    "retrain": [1195.0, 2683.0, 330.0, 901.0, 1502.0],
+    "default": [2884.0, 1391.0, 2380.0, 1143.0, 3107.0],
+    "random": [800.0, 951.0, 702.0],
+    "bayesopt": [417.0, 603.0, 505.0],
+}
+
+
+def constructed_run(task):
+    """A run that trains nothing: its final.json holds the return :data:`VALUES` gives."""
+    value = VALUES[task["method"]][task["seed"]]
+    shift = 0.1 * (task["seed"] + 1)
+    design = SPACE.as_dict(SPACE.default + (0.0 if task["method"] == "default" else shift))
+    record = RunResult(
+        env_id=task["env_id"],
+        method=task["method"],
+        seed=task["seed"],
+        design=design,
+        return_mean=value,
+        return_std=1.0,
+        eval_episodes=100,
+        timesteps_train=int(task["timesteps"]),
+        timesteps_eval=1000 + task["seed"],
+        wall_time_s=60.0,
+        stochastic_return_mean=value - 10.0,
+        stochastic_return_std=2.0,
+    )
+    RunDir(task["out"]).write_final(record)
+    return record.to_dict()
