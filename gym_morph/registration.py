@@ -11,13 +11,17 @@ MAX_EPISODE_STEPS = 1000
 
 #: id -> (entry point, v5 twin). The twin is the Gymnasium env the level id reproduces.
 ENV_IDS: dict[str, tuple[str, str]] = {}
+#: id -> its ``vector_entry_point``: the batched engine of :mod:`gym_morph.vector`, which
+#: ``gym.make_vec`` uses unless told ``vectorization_mode="sync"`` or ``"async"``.
+VECTOR_ENTRY_POINTS: dict[str, str] = {}
 for _robot, _cls, _twin in (
     ("Hopper", "MorphHopperEnv", "Hopper-v5"),
     ("Walker", "MorphWalkerEnv", "Walker2d-v5"),
     ("Ant", "MorphAntEnv", "Ant-v5"),
 ):
-    ENV_IDS[f"Morph{_robot}-v0"] = (f"gym_morph.envs:{_cls}", _twin)
-    ENV_IDS[f"Morph{_robot}-Incline-v0"] = (f"gym_morph.envs:{_cls}", _twin)
+    for _id in (f"Morph{_robot}-v0", f"Morph{_robot}-Incline-v0"):
+        ENV_IDS[_id] = (f"gym_morph.envs:{_cls}", _twin)
+        VECTOR_ENTRY_POINTS[_id] = f"gym_morph.vector:{_robot.lower()}_vector_env"
 
 
 def register_envs() -> None:
@@ -29,6 +33,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point=entry_point,
+            vector_entry_point=VECTOR_ENTRY_POINTS[env_id],
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=kwargs,
         )

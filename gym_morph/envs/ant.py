@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -9,7 +10,86 @@ from gymnasium.envs.mujoco.ant_v5 import DEFAULT_CAMERA_CONFIG
 from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike
-from gym_morph.envs.base import MorphMujocoEnv
+from gym_morph.envs.base import BatchStep, MorphMujocoEnv
+
+
+class _AntBatchStep(BatchStep):
+    """The batched twin of :class:`MorphAntEnv`'s ``step``; see :class:`BatchStep`."""
+
+    fields = ("qpos", "qvel", "xpos", "cfrc_ext")
+
+    def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
+        super().__init__(envs)
+        first = envs[0]
+        self._main_body_id = first.data.body(first._main_body).id
+        self._forward_reward_weight = first._forward_reward_weight
+        self._ctrl_cost_weight = first._ctrl_cost_weight
+        self._contact_cost_weight = first._contact_cost_weight
+        self._healthy_reward = first._healthy_reward
+        self._healthy_z_range = first._healthy_z_range
+        self._contact_force_range = first._contact_force_range
+        self._exclude_current_positions_from_observation = (
+            first._exclude_current_positions_from_observation
+        )
+        self._include_cfrc_ext_in_observation = first._include_cfrc_ext_in_observation
+
+    def contact_forces(self, g: dict[str, NDArray]) -> NDArray[np.float64]:
+        """Each env's clipped external contact forces, ``(n, nbody, 6)``."""
+        min_value, max_value = self._contact_force_range
+        return np.clip(g["cfrc_ext"], min_value, max_value)
+
+    def is_healthy(self, g: dict[str, NDArray]) -> NDArray[np.bool_]:
+        """Which envs are healthy (the env's ``is_healthy``)."""
+        qpos = g["qpos"]
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(g["qvel"]).all(axis=1)
+        min_z, max_z = self._healthy_z_range
+        height = self._height_above_ground(qpos[:, 0], qpos[:, 2])
+        scale = self._height_scale
+        return finite & (min_z * scale <= height) & (height <= max_z * scale)
+
+    def _v5_obs_parts(self, g: dict[str, NDArray]) -> tuple[NDArray[np.float64], ...]:
+        position = g["qpos"]
+        velocity = g["qvel"]
+        if self._exclude_current_positions_from_observation:
+            position = position[:, 2:]
+        if self._include_cfrc_ext_in_observation:
+            forces = self.contact_forces(g)[:, 1:].reshape(self.n, -1)
+            return position, velocity, forces
+        return position, velocity
+
+    def before(self, g: dict[str, NDArray]) -> NDArray[np.float64]:
+        return g["xpos"][:, self._main_body_id, :2].copy()
+
+    def step(
+        self, g: dict[str, NDArray], before: NDArray, actions: NDArray, unstable: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], dict[str, NDArray]]:
+        qpos = g["qpos"]
+        xy_position_after = g["xpos"][:, self._main_body_id, :2]
+        xy_velocity = (xy_position_after - before) / self.dt
+        x_velocity, y_velocity = xy_velocity[:, 0].copy(), xy_velocity[:, 1].copy()
+        info = {
+            "x_position": qpos[:, 0].copy(),
+            "y_position": qpos[:, 1].copy(),
+            "distance_from_origin": _norms(qpos[:, 0:2]),
+            "x_velocity": x_velocity,
+            "y_velocity": y_velocity,
+        }
+        healthy = self.is_healthy(g)
+        squares = np.square(self.contact_forces(g)).reshape(self.n, -1)
+        terms = {
+            "reward_forward": x_velocity * self._forward_reward_weight,
+            "reward_ctrl": self._ctrl_cost(self._ctrl_cost_weight, actions),
+            "reward_contact": -self._contact_cost_weight * np.sum(squares, axis=1),
+            "reward_survive": healthy * self._healthy_reward,
+        }
+        return self._end_step(g, terms, info, healthy, unstable)
+
+
+def _norms(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    # np.linalg.norm(v, ord=2) of each row: sqrt(v.dot(v)), whose BLAS dot rounds unlike
+    # v[0]**2 + v[1]**2; a stack of (1, 2) @ (2, 1) products goes through the same dot.
+    rows = np.ascontiguousarray(xy)
+    return np.sqrt((rows[:, None, :] @ rows[:, :, None])[:, 0, 0])
 
 
 class MorphAntEnv(MorphMujocoEnv):
@@ -107,6 +187,7 @@ class MorphAntEnv(MorphMujocoEnv):
     """
 
     robot_name = "Ant"
+    batch_step = _AntBatchStep
 
     def __init__(
         self,

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import inspect
 import math
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -36,6 +37,8 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
 
     robot_name: str = ""
     metadata = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]}
+    #: The batched twin of the robot's ``step`` (see :class:`BatchStep`); None: not batchable.
+    batch_step: ClassVar[type[BatchStep] | None] = None
 
     def __init__(
         self,
@@ -253,6 +256,129 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         utils.EzPickle.__setstate__(self, state)
         if design_state is not None:
             self._load_design_state(design_state)
+
+
+class BatchStep:
+    """A Morph env's ``step``, computed for a batch of envs of one class and arguments in numpy.
+
+    Each robot module holds the subclass next to its env's ``step``, of which it is the batched
+    twin, line for line: given the physics of every env of the batch after the same ``mj_step``
+    calls, it returns for each what that env's ``step`` would have returned, bit for bit
+    (``tests/gym_morph/test_vector.py`` checks it against ``DummyVecEnv`` for every id). Every
+    constant is read from the envs, the per-design ones again after each reset (:meth:`refresh`).
+    :class:`gym_morph.vector.MorphVecEnv` steps the physics and calls it.
+
+    The physics comes in ``g``: a dict from the MjData field names of :attr:`fields` (and
+    ``"qpos"``, ``"qvel"``) to ``(n, ...)`` arrays, one row per env, of their values after the
+    env's last step or reset.
+
+    Args:
+        envs: The envs of the batch, all of this twin's class, made with the same arguments.
+    """
+
+    #: MjData fields that the step reads, gathered into ``g`` after every step and reset.
+    fields: ClassVar[tuple[str, ...]] = ("qpos", "qvel")
+
+    def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
+        first = envs[0]
+        n = len(envs)
+        self.n = n
+        self.dt = first.dt
+        self._slope = first._slope
+        self._design_in_obs = first._design_in_obs
+        self._joint_limit_cost_weight = first._joint_limit_cost_weight
+        self._limit_qposadr = first._limit_qposadr
+        self._limit_low = first._limit_low
+        self._limit_span = first._limit_span
+        self._terminate_when_unhealthy = bool(first._terminate_when_unhealthy)
+        self._height_scale = np.empty(n)
+        self.init_qpos = np.empty((n, first.model.nq))
+        self._design_obs = np.empty((n, first.design_space.dim))
+        for i, env in enumerate(envs):
+            self.refresh(i, env)
+
+    def refresh(self, i: int, env: MorphMujocoEnv) -> None:
+        """Read env ``i``'s per-design constants (after its reset, which may switch design)."""
+        self._height_scale[i] = env._height_scale
+        self.init_qpos[i] = env.init_qpos
+        self._design_obs[i] = env._design_obs
+
+    def before(self, g: dict[str, NDArray]) -> Any:
+        """What the step needs of the state before the physics steps (positions, say)."""
+        raise NotImplementedError
+
+    def step(
+        self, g: dict[str, NDArray], before: Any, actions: NDArray, unstable: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], dict[str, NDArray]]:
+        """Observations, rewards, terminations and the step infos' values of every env.
+
+        Args:
+            g: The physics after the step.
+            before: What :meth:`before` returned before the step.
+            actions: ``(n, nu)``, as given to the envs.
+            unstable: Which envs MuJoCo had to reset in the middle of the step.
+
+        Returns:
+            ``(obs, reward, terminated, columns)``: ``columns`` maps each key of the step info
+            before ``sim_unstable`` and the design (in the env's order) to its ``(n,)`` values.
+        """
+        raise NotImplementedError
+
+    def observe(self, g: dict[str, NDArray]) -> NDArray[np.float64]:
+        """The observations of every env (``_get_obs``)."""
+        parts = self._v5_obs_parts(g)
+        if self._design_in_obs:
+            return np.concatenate((*parts, self._design_obs), axis=1)
+        return np.concatenate(parts, axis=1)
+
+    def _v5_obs_parts(self, g: dict[str, NDArray]) -> tuple[NDArray[np.float64], ...]:
+        raise NotImplementedError
+
+    def _height_above_ground(self, x: NDArray, z: NDArray) -> NDArray[np.float64]:
+        return z - x * self._slope
+
+    def _healthy_z(self, z_range: tuple[float, float], z: NDArray, x: NDArray) -> NDArray[np.bool_]:
+        height = self._height_above_ground(x, z)
+        scale = self._height_scale
+        return (z_range[0] * scale < height) & (height < z_range[1] * scale)
+
+    def _ctrl_cost(self, weight: float, actions: NDArray) -> NDArray:
+        # ``-weight * np.sum(np.square(action))`` of each env: a row's sum adds in the order of
+        # the 1-D sum, and the product takes the type that numpy gives the scalar product (the
+        # action's float32 under numpy 2's promotion, float64 under numpy 1's).
+        sums = np.sum(np.square(actions), axis=1)
+        dtype = (-weight * sums.dtype.type(1)).dtype
+        return -weight * sums.astype(dtype, copy=False)
+
+    def _joint_limit_count(self, qpos: NDArray[np.float64]) -> NDArray[np.int64]:
+        u = 2.0 * (qpos[:, self._limit_qposadr] - self._limit_low) / self._limit_span - 1.0
+        return np.count_nonzero(np.abs(u) > 0.99, axis=1)
+
+    def _end_step(
+        self,
+        g: dict[str, NDArray],
+        terms: dict[str, NDArray],
+        info: dict[str, NDArray],
+        healthy: NDArray[np.bool_],
+        unstable: NDArray[np.bool_],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], dict[str, NDArray]]:
+        """``_finish_reward``, ``_end_step`` and ``_unstable_step`` of the batch."""
+        weight = self._joint_limit_cost_weight
+        terms["reward_joint_limit"] = (
+            -weight * self._joint_limit_count(g["qpos"]) if weight else np.zeros(self.n)
+        )
+        reward: Any = 0.0
+        for value in terms.values():
+            reward = reward + value  # in the env's order of terms
+        obs = self.observe(g)
+        terminated = unstable | (~healthy & self._terminate_when_unhealthy)
+        if unstable.any():
+            for key, value in terms.items():
+                terms[key] = np.where(unstable, 0.0, value)
+            reward = np.where(unstable, 0.0, reward)
+            obs[unstable] = np.nan_to_num(obs[unstable], nan=0.0, posinf=0.0, neginf=0.0)
+        info.update(terms)
+        return obs, reward, terminated, info
 
 
 def _common_arguments() -> frozenset[str]:

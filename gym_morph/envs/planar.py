@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -10,7 +11,77 @@ from gymnasium.envs.mujoco.walker2d_v5 import DEFAULT_CAMERA_CONFIG as WALKER_CA
 from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike
-from gym_morph.envs.base import MorphMujocoEnv
+from gym_morph.envs.base import BatchStep, MorphMujocoEnv
+
+
+class _PlanarBatchStep(BatchStep):
+    """The batched twin of :class:`_PlanarMorphEnv`'s ``step``; see :class:`BatchStep`."""
+
+    def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
+        super().__init__(envs)
+        first = envs[0]
+        self._forward_reward_weight = first._forward_reward_weight
+        self._ctrl_cost_weight = first._ctrl_cost_weight
+        self._healthy_reward = first._healthy_reward
+        self._healthy_z_range = first._healthy_z_range
+        self._healthy_angle_range = first._healthy_angle_range
+        self._exclude_current_positions_from_observation = (
+            first._exclude_current_positions_from_observation
+        )
+
+    def is_healthy(self, g: dict[str, NDArray]) -> NDArray[np.bool_]:
+        """Which envs are healthy (the env's ``is_healthy``)."""
+        qpos = g["qpos"]
+        x, z, angle = qpos[:, 0], qpos[:, 1], qpos[:, 2]
+        min_angle, max_angle = self._healthy_angle_range
+        healthy_z = self._healthy_z(self._healthy_z_range, z, x)
+        healthy_angle = (min_angle < angle) & (angle < max_angle)
+        return healthy_z & healthy_angle & self._healthy_state(g)
+
+    def _healthy_state(self, g: dict[str, NDArray]) -> NDArray[np.bool_] | bool:
+        return True
+
+    def _v5_obs_parts(self, g: dict[str, NDArray]) -> tuple[NDArray[np.float64], ...]:
+        position = g["qpos"]
+        velocity = np.clip(g["qvel"], -10, 10)
+        if self._exclude_current_positions_from_observation:
+            position = position[:, 1:]
+        return position, velocity
+
+    def before(self, g: dict[str, NDArray]) -> NDArray[np.float64]:
+        return g["qpos"][:, 0].copy()
+
+    def step(
+        self, g: dict[str, NDArray], before: NDArray, actions: NDArray, unstable: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], dict[str, NDArray]]:
+        qpos = g["qpos"]
+        x_position_after = qpos[:, 0].copy()
+        x_velocity = (x_position_after - before) / self.dt
+        info = {
+            "x_position": x_position_after,
+            "z_distance_from_origin": qpos[:, 1] - self.init_qpos[:, 1],
+            "x_velocity": x_velocity,
+        }
+        healthy = self.is_healthy(g)
+        terms = {
+            "reward_forward": self._forward_reward_weight * x_velocity,
+            "reward_ctrl": self._ctrl_cost(self._ctrl_cost_weight, actions),
+            "reward_survive": healthy * self._healthy_reward,
+        }
+        return self._end_step(g, terms, info, healthy, unstable)
+
+
+class _HopperBatchStep(_PlanarBatchStep):
+    """The batched twin of :class:`MorphHopperEnv`'s ``step``."""
+
+    def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
+        super().__init__(envs)
+        self._healthy_state_range = envs[0]._healthy_state_range
+
+    def _healthy_state(self, g: dict[str, NDArray]) -> NDArray[np.bool_]:
+        state = np.concatenate((g["qpos"], g["qvel"]), axis=1)[:, 2:]
+        min_state, max_state = self._healthy_state_range
+        return np.all((min_state < state) & (state < max_state), axis=1)
 
 
 class _PlanarMorphEnv(MorphMujocoEnv):
@@ -145,6 +216,7 @@ class MorphHopperEnv(_PlanarMorphEnv):
     """
 
     robot_name = "Hopper"
+    batch_step = _HopperBatchStep
 
     def __init__(
         self,
@@ -236,6 +308,7 @@ class MorphWalkerEnv(_PlanarMorphEnv):
     """
 
     robot_name = "Walker"
+    batch_step = _PlanarBatchStep
 
     def __init__(
         self,
