@@ -13,7 +13,7 @@ from typing import Any
 import torch
 from stable_baselines3.common.logger import configure
 
-from codesign.envs import TORCH_THREADS, check_design_env, make_vec_env
+from codesign.envs import DEFAULT_VEC, TORCH_THREADS, check_design_env, make_vec_env
 from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, final_scores
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
 from codesign.rundir import RunDir, RunResult, make_config
@@ -30,6 +30,7 @@ def train_fixed_design(
     method: str = "default",
     n_envs: int | None = None,
     eval_envs: int = EVAL_ENVS,
+    vec: str = DEFAULT_VEC,
     torch_threads: int | None = TORCH_THREADS,
     extra: dict[str, Any] | None = None,
     **overrides: Any,
@@ -46,6 +47,7 @@ def train_fixed_design(
         method: What to write as ``method`` in the record (``default``, ``random``, ...).
         n_envs: Overrides the preset's number of envs.
         eval_envs: Evaluation envs stepped together.
+        vec: The training vector env, a name of :data:`codesign.envs.VECS` (as co-design's).
         torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
         extra: More keys for the record (a trial id, the normalized design, ...).
         **overrides: :class:`~codesign.presets.Preset` fields.
@@ -66,14 +68,21 @@ def train_fixed_design(
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
     run = RunDir(out) if out is not None else None
-    venv = make_vec_env(env_id, settings.n_envs, seed=seed)
+    venv = make_vec_env(env_id, settings.n_envs, vec=vec, seed=seed)
     try:
         venv.env_method("set_design", x)  # takes effect at learn()'s first reset
         model = build_ppo(venv, settings, space.dim, seed)
         venv = model.get_env()
         if run is not None:
             config = make_config(
-                env_id, method, seed, total_timesteps, settings, space, design=space.as_dict(x)
+                env_id,
+                method,
+                seed,
+                total_timesteps,
+                settings,
+                space,
+                design=space.as_dict(x),
+                vec=vec,
             )
             run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
             model.set_logger(configure(run.path, ["csv"]))

@@ -3,7 +3,7 @@
 ::
 
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
-                   [--vec dummy|subproc] [--resume] [--n-envs 8] [--prune-designs 100] ...
+                   [--vec batch|dummy|subproc] [--resume] [--n-envs 8] [--prune-designs 100] ...
     codesign eval RUN_DIR --episodes 100
     codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
 
@@ -165,7 +165,12 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")
     t.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-    t.add_argument("--vec", choices=sorted(VECS), default=DEFAULT_VEC)
+    t.add_argument(
+        "--vec",
+        choices=sorted(VECS),
+        default=DEFAULT_VEC,
+        help="vector env: batch (Morph envs stepped as one batch), dummy or subproc",
+    )
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument(
         "--checkpoint-every", type=_whole, default=None, help="steps between checkpoints"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from typing import Any
 
@@ -12,6 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import gym_morph  # noqa: F401  (registers the Morph ids in every process that unpickles this)
 from gym_morph import DesignSpace
+from gym_morph.vector import MorphVecEnv
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:
@@ -48,8 +50,19 @@ def check_design_env(env_id: str) -> DesignSpace:
         env.close()
 
 
-#: The vector envs a run can train on: SB3's DummyVecEnv (one process) or SubprocVecEnv.
-VECS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int) -> VecEnv:
+    return vec_class([partial(_monitored, env_id) for _ in range(n_envs)])
+
+
+#: The vector envs a run can train on, by name: ``batch`` steps all bodies in one call
+#: (:class:`gym_morph.vector.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
+#: ``dummy`` and ``subproc`` are SB3's DummyVecEnv and SubprocVecEnv over Monitor-wrapped envs,
+#: for any env with the design API. Each builds ``n_envs`` envs of an id: ``f(env_id, n_envs)``.
+VECS: dict[str, Callable[[str, int], VecEnv]] = {
+    "batch": MorphVecEnv,
+    "dummy": partial(_wrappers_vec, DummyVecEnv),
+    "subproc": partial(_wrappers_vec, SubprocVecEnv),
+}
 #: The vector env a run uses unless told otherwise.
 DEFAULT_VEC = "dummy"
 #: Torch threads of a training process: the networks are small, and one thread is faster than
@@ -60,10 +73,15 @@ TORCH_THREADS = 1
 def make_vec_env(
     env_id: str, n_envs: int, vec: str = DEFAULT_VEC, seed: int | None = None
 ) -> VecEnv:
-    """``n_envs`` Monitor-wrapped envs in a DummyVecEnv or SubprocVecEnv (``vec``)."""
+    """``n_envs`` envs of ``env_id`` in the vector env named ``vec`` (see :data:`VECS`).
+
+    Raises:
+        ValueError: If ``vec`` is not a name of :data:`VECS`, or ``batch`` is asked for an env
+            that is not a Morph env.
+    """
     if vec not in VECS:
         raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
-    venv: VecEnv = VECS[vec]([partial(_monitored, env_id) for _ in range(n_envs)])
+    venv: VecEnv = VECS[vec](env_id, n_envs)
     if seed is not None:
         venv.seed(seed)
     return venv

@@ -91,7 +91,9 @@ def train(
         out: Run directory; None keeps nothing on disk. It must not exist unless ``resume``.
         preset: A preset name (``"default"``, ``"paper"``) or a :class:`Preset`.
         n_envs: Overrides the preset's number of parallel envs.
-        vec: ``"dummy"`` or ``"subproc"``.
+        vec: The vector env, a name of :data:`codesign.envs.VECS`: ``"batch"`` (the Morph envs
+            stepped as one batch, :class:`gym_morph.vector.MorphVecEnv`), ``"dummy"`` or
+            ``"subproc"``; all three give the same run, at different speeds.
         resume: Continue the run in ``out`` from its checkpoint, to the same total budget; its
             settings come from its ``config.json``.
         checkpoint_every: Steps between checkpoints (default: a tenth of the budget).

@@ -29,6 +29,7 @@ vector env").
 
 from __future__ import annotations
 
+import importlib
 import os
 import time
 from collections.abc import Iterable, Sequence
@@ -149,9 +150,13 @@ class _ThreadedPhysics:
 
 
 def _env_class(env_id: str) -> tuple[type[MorphMujocoEnv], gym.envs.registration.EnvSpec]:
+    # As gym.make: "module:Name-v0" imports the module (which registers the id) first.
+    module, _, name = env_id.rpartition(":")
     try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as err:
+        if module:
+            importlib.import_module(module)
+        spec = gym.spec(name)
+    except (gym.error.Error, ImportError) as err:
         raise ValueError(
             f"unknown env id {env_id!r} ({err}); the batched envs are: {', '.join(ENV_IDS)}"
         ) from None
