@@ -32,8 +32,8 @@ from __future__ import annotations
 import importlib
 import os
 import time
-from collections.abc import Iterable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import gymnasium as gym
@@ -71,9 +71,12 @@ def default_threads(n_envs: int) -> int:
 class _ThreadedPhysics:
     """Steps each env's own ``MjModel`` and ``MjData`` as ``MujocoEnv.do_simulation`` does.
 
-    The envs are split into ``n_threads`` contiguous chunks; the calling thread steps the first
-    and a pool the others. After every step and reset the fields a robot's step reads are
-    copied into ``(n, ...)`` arrays (:attr:`arrays`), with MuJoCo's instability counters.
+    The calling thread and ``n_threads - 1`` pool threads take the envs of a step one at a time
+    from a shared iterator, so a thread that the OS schedules late takes fewer (on a machine
+    whose cores are busy, the caller may step them all); a pool thread that has not started by
+    the time the envs run out is cancelled rather than waited for. After every step and reset,
+    the fields a robot's step reads are copied into ``(n, ...)`` arrays (:attr:`arrays`), with
+    MuJoCo's instability counters.
     """
 
     def __init__(self, envs: Sequence[MorphMujocoEnv], fields: Iterable[str], n_threads: int):
@@ -97,8 +100,8 @@ class _ThreadedPhysics:
             sources[i].append(env._instability_counts)
         targets = [[self.arrays[name][i] for name in self.arrays] for i in range(n)]
         self._copies = [list(zip(targets[i], sources[i])) for i in range(n)]
+        self._all = list(range(n))
         self.n_threads = n_threads
-        self._chunks = [c.tolist() for c in np.array_split(np.arange(n), n_threads)]
         self._pool = (
             ThreadPoolExecutor(n_threads - 1, thread_name_prefix="MorphVecEnv")
             if n_threads > 1
@@ -114,27 +117,26 @@ class _ThreadedPhysics:
 
     def step(self, actions: NDArray, ids: Sequence[int] | None = None) -> None:
         """Step envs ``ids`` (all by default) by one env step each, with ``actions[i]``."""
-        if ids is None:
-            chunks = self._chunks
-        else:
-            chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self.n_threads)]
+        # A list iterator hands each env to exactly one thread: its next() holds the GIL.
+        todo = iter(self._all if ids is None else ids)
         if self._pool is None:
-            self._run(chunks[0], actions)
+            self._run(todo, actions)
             return
-        futures: list[Future] = [self._pool.submit(self._run, c, actions) for c in chunks[1:]]
+        helpers = [self._pool.submit(self._run, todo, actions) for _ in range(self.n_threads - 1)]
         try:
-            self._run(chunks[0], actions)
+            self._run(todo, actions)
         finally:
-            # Never leave a thread stepping while the caller goes on (even on an error).
-            errors = [f.exception() for f in futures]
+            # Never go on while a thread is stepping (even on an error); one not yet started
+            # finds nothing left to do, and is dropped.
+            errors = [f.exception() for f in helpers if not f.cancel()]
         for error in errors:
             if error is not None:
                 raise error
 
-    def _run(self, ids: list[int], actions: NDArray) -> None:
+    def _run(self, todo: Iterator[int], actions: NDArray) -> None:
         models, datas, ctrl, copies = self._models, self._datas, self._ctrl, self._copies
         frame_skip = self._frame_skip
-        for i in ids:
+        for i in todo:
             model, data = models[i], datas[i]
             ctrl[i][:] = actions[i]
             mujoco.mj_step(model, data, nstep=frame_skip)
