@@ -13,7 +13,13 @@ from typing import Any
 import torch
 from stable_baselines3.common.logger import configure
 
-from codesign.envs import DEFAULT_VEC, TORCH_THREADS, check_design_env, make_vec_env
+from codesign.envs import (
+    DEFAULT_VEC,
+    TORCH_THREADS,
+    check_design_env,
+    make_vec_env,
+    resolve_vec,
+)
 from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, final_scores
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
 from codesign.rundir import RunDir, RunResult, make_config
@@ -47,7 +53,7 @@ def train_fixed_design(
         method: What to write as ``method`` in the record (``default``, ``random``, ...).
         n_envs: Overrides the preset's number of envs.
         eval_envs: Evaluation envs stepped together.
-        vec: The training vector env, a name of :data:`codesign.envs.VECS` (as co-design's).
+        vec: The training vector env, as co-design's (:func:`codesign.envs.resolve_vec`).
         torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
         extra: More keys for the record (a trial id, the normalized design, ...).
         **overrides: :class:`~codesign.presets.Preset` fields.
@@ -59,6 +65,7 @@ def train_fixed_design(
     start = time.perf_counter()
     space = check_design_env(env_id)
     x = space.default.copy() if design is None else space.validate(design)
+    vec = resolve_vec(env_id, vec)
     settings = resolve_settings(preset, n_envs=n_envs, **overrides)
     if total_timesteps < settings.rollout_size:
         raise ValueError(

@@ -3,7 +3,7 @@
 ::
 
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
-                   [--vec batch|dummy|subproc] [--resume] [--n-envs 8] [--prune-designs 100] ...
+                   [--vec auto|batch|dummy|subproc] [--resume] [--n-envs 8] ...
     codesign eval RUN_DIR --episodes 100
     codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
 
@@ -26,7 +26,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from codesign.envs import DEFAULT_VEC, VECS
+from codesign.envs import AUTO_VEC, DEFAULT_VEC, VECS
 from codesign.evaluation import EVAL_EPISODES
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from gym_morph.registration import MAX_EPISODE_STEPS
@@ -167,9 +167,10 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
     t.add_argument(
         "--vec",
-        choices=sorted(VECS),
+        choices=[AUTO_VEC, *sorted(VECS)],
         default=DEFAULT_VEC,
-        help="vector env: batch (Morph envs stepped as one batch), dummy or subproc",
+        help="vector env: batch (the Morph envs stepped as one batch), dummy, subproc, or auto "
+        "(batch where it can run the env, else dummy); the run is the same with each",
     )
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument(

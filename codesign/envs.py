@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import gym_morph  # noqa: F401  (registers the Morph ids in every process that unpickles this)
 from gym_morph import DesignSpace
-from gym_morph.vector import MorphVecEnv
+from gym_morph.vector import MorphVecEnv, batchable
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:
@@ -63,25 +63,39 @@ VECS: dict[str, Callable[[str, int], VecEnv]] = {
     "dummy": partial(_wrappers_vec, DummyVecEnv),
     "subproc": partial(_wrappers_vec, SubprocVecEnv),
 }
+#: The name that picks a vector env for the env id: ``batch`` where it can run it (the Morph
+#: envs), ``dummy`` otherwise (see :func:`resolve_vec`).
+AUTO_VEC = "auto"
 #: The vector env a run uses unless told otherwise.
-DEFAULT_VEC = "dummy"
+DEFAULT_VEC = AUTO_VEC
 #: Torch threads of a training process: the networks are small, and one thread is faster than
 #: several that fight the envs for the cores.
 TORCH_THREADS = 1
 
 
+def resolve_vec(env_id: str, vec: str) -> str:
+    """The name in :data:`VECS` of the vector env ``vec`` means for ``env_id``.
+
+    Raises:
+        ValueError: If ``vec`` is neither a name of :data:`VECS` nor :data:`AUTO_VEC`.
+    """
+    if vec == AUTO_VEC:
+        return "batch" if batchable(env_id) else "dummy"
+    if vec not in VECS:
+        raise ValueError(f"vec={vec!r} must be {AUTO_VEC!r} or one of {list(VECS)}")
+    return vec
+
+
 def make_vec_env(
     env_id: str, n_envs: int, vec: str = DEFAULT_VEC, seed: int | None = None
 ) -> VecEnv:
-    """``n_envs`` envs of ``env_id`` in the vector env named ``vec`` (see :data:`VECS`).
+    """``n_envs`` envs of ``env_id`` in the vector env named ``vec`` (see :func:`resolve_vec`).
 
     Raises:
-        ValueError: If ``vec`` is not a name of :data:`VECS`, or ``batch`` is asked for an env
-            that is not a Morph env.
+        ValueError: If ``vec`` is not a name of :data:`VECS` or :data:`AUTO_VEC`, or ``batch``
+            is asked for an env that is not a Morph env.
     """
-    if vec not in VECS:
-        raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
-    venv: VecEnv = VECS[vec](env_id, n_envs)
+    venv: VecEnv = VECS[resolve_vec(env_id, vec)](env_id, n_envs)
     if seed is not None:
         venv.seed(seed)
     return venv

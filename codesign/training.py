@@ -29,11 +29,11 @@ from codesign.distribution import DesignDistribution
 from codesign.envs import (
     DEFAULT_VEC,
     TORCH_THREADS,
-    VECS,
     DesignVecNormalize,
     check_design_env,
     make_env,
     make_vec_env,
+    resolve_vec,
 )
 from codesign.evaluation import (
     DESIGN_EVAL_SEED_OFFSET,
@@ -91,9 +91,11 @@ def train(
         out: Run directory; None keeps nothing on disk. It must not exist unless ``resume``.
         preset: A preset name (``"default"``, ``"paper"``) or a :class:`Preset`.
         n_envs: Overrides the preset's number of parallel envs.
-        vec: The vector env, a name of :data:`codesign.envs.VECS`: ``"batch"`` (the Morph envs
-            stepped as one batch, :class:`gym_morph.vector.MorphVecEnv`), ``"dummy"`` or
-            ``"subproc"``; all three give the same run, at different speeds.
+        vec: The vector env: ``"batch"`` (the Morph envs stepped as one batch,
+            :class:`gym_morph.vector.MorphVecEnv`), ``"dummy"``, ``"subproc"``, or ``"auto"``:
+            ``batch`` where it can run the env, else ``dummy`` (see
+            :func:`codesign.envs.resolve_vec`; ``config.json`` records the one used). All give
+            the same run, at different speeds.
         resume: Continue the run in ``out`` from its checkpoint, to the same total budget; its
             settings come from its ``config.json``.
         checkpoint_every: Steps between checkpoints (default: a tenth of the budget).
@@ -183,8 +185,7 @@ def _resolve(
     if total_timesteps <= 0:
         raise ValueError(f"total_timesteps={total_timesteps} must be positive")
     settings.schedule.validate(total_timesteps, settings.rollout_size)
-    if vec not in VECS:
-        raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
+    vec = resolve_vec(env_id, vec)
     if eval_envs < 1:
         raise ValueError(f"eval_envs={eval_envs} must be >= 1")
     checkpoint_every = int(

@@ -55,7 +55,7 @@ from gym_morph.design import DesignSpace
 from gym_morph.envs.base import BatchStep, MorphMujocoEnv
 from gym_morph.registration import ENV_IDS
 
-__all__ = ["MorphVecEnv", "MorphVectorEnv", "default_threads"]
+__all__ = ["MorphVecEnv", "MorphVectorEnv", "batchable", "default_threads"]
 
 
 def default_threads(n_envs: int) -> int:
@@ -176,6 +176,15 @@ def _env_class(env_id: str) -> tuple[type[MorphMujocoEnv], gym.envs.registration
             f"({', '.join(ENV_IDS)}); use DummyVecEnv or SubprocVecEnv for others"
         )
     return creator, spec
+
+
+def batchable(env_id: str) -> bool:
+    """Whether the batched vector envs can run ``env_id`` (the Morph ids can)."""
+    try:
+        _env_class(env_id)
+    except ValueError:
+        return False
+    return True
 
 
 class _Batch:

@@ -3,11 +3,12 @@
 import json
 
 import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import codesign
 from baselines import train_fixed_design
 from codesign import cli
-from codesign.envs import VECS, make_vec_env
+from codesign.envs import DEFAULT_VEC, VECS, make_vec_env, resolve_vec
 from gym_morph.vector import MorphVecEnv
 from tests.codesign.toy import ENV_ID as TOY_ID
 
@@ -33,13 +34,19 @@ def without_wall_time(result):
     return record
 
 
-def test_batch_is_a_vec_of_every_entry():
-    assert VECS["batch"] is MorphVecEnv
-    venv = make_vec_env("MorphWalker-v0", 2, vec="batch", seed=0)
+def test_the_default_is_batch_where_it_can_run_the_env():
+    assert VECS["batch"] is MorphVecEnv and DEFAULT_VEC == "auto"
+    assert resolve_vec("MorphAnt-Incline-v0", "auto") == "batch"
+    assert resolve_vec(TOY_ID, "auto") == "dummy"
+    assert resolve_vec(TOY_ID, "subproc") == "subproc"
+    venv = make_vec_env("MorphWalker-v0", 2, seed=0)
     assert isinstance(venv, MorphVecEnv) and venv.num_envs == 2
     venv.close()
+    assert isinstance(make_vec_env(TOY_ID, 2), DummyVecEnv)
     with pytest.raises(ValueError, match="DummyVecEnv"):
         make_vec_env(TOY_ID, 2, vec="batch")
+    with pytest.raises(ValueError, match="'auto' or one of"):
+        make_vec_env(TOY_ID, 2, vec="threads")
 
 
 def test_codesign_on_batch_is_the_run_on_dummy(tmp_path):
