@@ -17,14 +17,16 @@ With the same seeds, designs and actions it gives what ``DummyVecEnv([Monitor(gy
 ...])`` (or Gymnasium's ``SyncVectorEnv``) gives, bit for bit; ``tests/gym_morph/test_vector.py``
 checks every id over thousands of steps with resets and a new design every episode.
 
-Why threads calling ``mj_step`` rather than ``mujoco.rollout`` or ``mujoco.batch``: ``rollout``
-restarts each call from the state vector without the solver's warm start, so its trajectories
-drift from an env's (7.6e-12 in qpos after 300 Hopper steps, measured here, and growing), and it
-keeps no ``MjData`` per env; ``mujoco.batch`` is exact, but it holds the states in its own rows,
-so the Ant's contact forces (``mj_rnePostConstraint``), rendering and the envs' own resets would
-need a full ``MjData`` copy per env and step. The threads step each env's own ``MjData``:
-exact by construction, and ``benchmarks/vec_throughput.py`` measures the three (README, "Batched
-vector env").
+Why threads calling ``mj_step`` rather than ``mujoco.rollout`` or ``mujoco.batch``:
+``rollout`` restarts every call from the physics state without the solver's warm start and
+keeps no ``MjData`` per env, so its trajectories leave the env's: after 500 steps of 8 random
+bodies, qpos differed by 2e-10 (Hopper), 3e-6 (Walker) and 2.7 (Ant) in
+``benchmarks/vec_throughput.py``. ``mujoco.batch`` is exact, but it holds the states in rows of
+its own: the Ant's contact forces (``mj_rnePostConstraint``, which ``mj_step`` does not
+compute), rendering and the envs' own resets would need a full ``MjData`` copy per env and
+step. Threads step each env's own ``MjData``, exact by construction. For the physics alone
+the benchmark has measured no engine clearly faster than the others so far, on a machine whose
+cores were busy with other runs (README, "Batched vector env"; a quiet machine is the test).
 """
 
 from __future__ import annotations
