@@ -46,6 +46,7 @@ fix: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/env_throughput.py
+	$(PY) benchmarks/vec_throughput.py
 	$(PY) benchmarks/codesign_overhead.py
 
 clean:
