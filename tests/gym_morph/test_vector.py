@@ -163,14 +163,19 @@ def test_bad_designs_are_refused_before_any_env_changes(design, error):
     venv.close()
 
 
+def pool_threads():
+    return {t for t in threading.enumerate() if t.name.startswith("MorphVecEnv")}
+
+
 def test_close_releases_the_threads():
-    before = threading.active_count()
+    before = pool_threads()  # of other vector envs, if any are left
     venv = MorphVecEnv("MorphAnt-v0", 4, n_threads=3)
     venv.reset()
     venv.step(np.zeros((4, 8), np.float32))
-    assert threading.active_count() == before + 2
+    threads = pool_threads() - before
+    assert len(threads) == 2  # the caller steps too
     venv.close()
-    assert threading.active_count() == before
+    assert not any(t.is_alive() for t in threads)
     venv.close()  # again: nothing to do
     with pytest.raises(RuntimeError, match="closed"):
         venv.step(np.zeros((4, 8), np.float32))
