@@ -50,7 +50,7 @@ def assert_same_runs(ref, new, steps, seed, reseed_at=None):
     assert_same(ref.reset_infos, new.reset_infos, "reset_infos")
     rng = np.random.default_rng(seed)
     shape = (ref.num_envs, *ref.action_space.shape)
-    episodes = truncations = 0
+    episodes = truncations = costs = 0
     for t in range(steps):
         if t == reseed_at:  # seeds reach the envs at the next reset()
             assert ref.seed(seed + 100) == new.seed(seed + 100)
@@ -60,7 +60,8 @@ def assert_same_runs(ref, new, steps, seed, reseed_at=None):
         assert_same(ref.reset_infos, new.reset_infos, f"reset_infos {t}")
         episodes += sum("episode" in info for info in ref.buf_infos)
         truncations += sum(info["TimeLimit.truncated"] for info in ref.buf_infos)
-    return episodes, truncations
+        costs += sum(info["reward_joint_limit"] != 0 for info in ref.buf_infos)
+    return episodes, truncations, costs
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -72,7 +73,7 @@ def test_same_as_dummy_vec_env_over_monitor(env_id):
     ref = reference(env_id, 4, **kwargs)
     new = MorphVecEnv(env_id, 4, n_threads=2, **kwargs)
     try:
-        episodes, truncations = assert_same_runs(ref, new, 600, seed=3, reseed_at=250)
+        episodes, truncations, _ = assert_same_runs(ref, new, 600, seed=3, reseed_at=250)
     finally:
         new.close()
     assert episodes >= 30 and truncations >= 4
@@ -86,10 +87,38 @@ def test_same_with_any_thread_count_and_the_registered_time_limit():
     for n_threads in (1, 3):
         ref = reference("MorphHopper-v0", 3, **kwargs)
         new = MorphVecEnv("MorphHopper-v0", 3, n_threads=n_threads, **kwargs)
-        episodes, truncations = assert_same_runs(ref, new, MAX_EPISODE_STEPS + 5, seed=1)
+        episodes, truncations, _ = assert_same_runs(ref, new, MAX_EPISODE_STEPS + 5, seed=1)
         assert new.n_threads == n_threads
         new.close()
         assert episodes == truncations == 3
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [
+        ("MorphHopper-v0", {"joint_limit_cost_weight": 0.2, "design_in_obs": False}),
+        (
+            "MorphWalker-Incline-v0",
+            {"exclude_current_positions_from_observation": False, "max_episode_steps": 50},
+        ),
+        (
+            "MorphAnt-v0",
+            {
+                "include_cfrc_ext_in_observation": False,
+                "main_body": "torso",
+                "joint_limit_cost_weight": 0.2,
+                "terminate_when_unhealthy": False,
+                "max_episode_steps": 40,
+            },
+        ),
+    ],
+)
+def test_same_with_other_env_arguments(env_id, kwargs):
+    new = MorphVecEnv(env_id, 3, n_threads=2, **kwargs)
+    episodes, _, costs = assert_same_runs(reference(env_id, 3, **kwargs), new, 150, seed=8)
+    new.close()
+    assert episodes >= 6
+    assert costs > 0 or "joint_limit_cost_weight" not in kwargs
 
 
 def test_constructor_seed_and_sb3_api():
