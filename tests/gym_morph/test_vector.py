@@ -200,9 +200,12 @@ def test_close_releases_the_threads():
     before = pool_threads()  # of other vector envs, if any are left
     venv = MorphVecEnv("MorphAnt-v0", 4, n_threads=3)
     venv.reset()
-    venv.step(np.zeros((4, 8), np.float32))
+    for _ in range(5):
+        venv.step(np.zeros((4, 8), np.float32))
     threads = pool_threads() - before
-    assert len(threads) == 2  # the caller steps too
+    # The caller steps too; the pool starts a second thread only when its first is still busy
+    # at the next request (on a busy machine it may not be).
+    assert 1 <= len(threads) <= 2
     venv.close()
     assert not any(t.is_alive() for t in threads)
     venv.close()  # again: nothing to do
