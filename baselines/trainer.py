@@ -18,7 +18,14 @@ from typing import Any
 import torch
 from stable_baselines3.common.logger import configure
 
-from codesign.envs import TORCH_THREADS, check_design_env, check_env_kwargs, make_vec_env
+from codesign.envs import (
+    DEFAULT_VEC,
+    TORCH_THREADS,
+    check_design_env,
+    check_env_kwargs,
+    make_vec_env,
+    resolve_vec,
+)
 from codesign.evaluation import (
     DESIGN_EVAL_SEED_OFFSET,
     EVAL_ENVS,
@@ -48,6 +55,7 @@ def train_fixed_design(
     method: str = "default",
     n_envs: int | None = None,
     eval_envs: int = EVAL_ENVS,
+    vec: str = DEFAULT_VEC,
     torch_threads: int | None = TORCH_THREADS,
     extra: dict[str, Any] | None = None,
     evaluation: str = "final",
@@ -69,6 +77,7 @@ def train_fixed_design(
         method: What to write as ``method`` in the record (``default``, ``random``, ...).
         n_envs: Overrides the preset's number of envs.
         eval_envs: Evaluation envs stepped together.
+        vec: The training vector env, as co-design's (:func:`codesign.envs.resolve_vec`).
         torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
         extra: More keys for the record and ``config.json`` (a trial id, the normalized
             design, a retrain's source, ...).
@@ -90,6 +99,7 @@ def train_fixed_design(
     env_kwargs = check_env_kwargs(env_kwargs)
     space = check_design_env(env_id, env_kwargs)
     x = space.default.copy() if design is None else space.validate(design)
+    vec = resolve_vec(env_id, vec)
     settings = resolve_settings(preset, n_envs=n_envs, **overrides)
     if total_timesteps < settings.rollout_size:
         raise ValueError(
@@ -100,7 +110,7 @@ def train_fixed_design(
         torch.set_num_threads(torch_threads)
     extra = {"eval_seeds": evaluation, **(extra or {})}
     run = RunDir(out) if out is not None else None
-    venv = make_vec_env(env_id, settings.n_envs, seed=seed, env_kwargs=env_kwargs)
+    venv = make_vec_env(env_id, settings.n_envs, vec=vec, seed=seed, env_kwargs=env_kwargs)
     try:
         venv.env_method("set_design", x)  # takes effect at learn()'s first reset
         model = build_ppo(venv, settings, space.dim, seed)
@@ -108,7 +118,7 @@ def train_fixed_design(
         if run is not None:
             config = make_config(
                 env_id, method, seed, total_timesteps, settings, space, command,
-                env_kwargs=env_kwargs, design=space.as_dict(x), **extra,
+                env_kwargs=env_kwargs, design=space.as_dict(x), vec=vec, **extra,
             )  # fmt: skip
             run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
             model.set_logger(configure(run.path, ["csv"]))

@@ -3,8 +3,8 @@
 ::
 
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
-                   [--vec dummy|subproc] [--resume] [--env-kwargs JSON] [--n-envs 8]
-                   [--prune-designs 100] ...
+                   [--vec auto|batch|dummy|subproc] [--resume] [--env-kwargs JSON]
+                   [--n-envs 8] [--prune-designs 100] ...
     codesign eval RUN_DIR --episodes 100
     codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
 
@@ -27,7 +27,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from codesign.envs import DEFAULT_VEC, VECS
+from codesign.envs import AUTO_VEC, DEFAULT_VEC, VECS
 from codesign.evaluation import EVAL_EPISODES
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from gym_morph.registration import MAX_EPISODE_STEPS
@@ -187,7 +187,13 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")
     t.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-    t.add_argument("--vec", choices=sorted(VECS), default=DEFAULT_VEC)
+    t.add_argument(
+        "--vec",
+        choices=[AUTO_VEC, *sorted(VECS)],
+        default=DEFAULT_VEC,
+        help="vector env: batch (the Morph envs stepped as one batch), dummy, subproc, or auto "
+        "(batch where it can run the env, else dummy); the run is the same with each",
+    )
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument(
         "--checkpoint-every", type=_whole, default=None, help="steps between checkpoints"

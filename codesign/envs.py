@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any
 
@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import gym_morph  # noqa: F401  (registers the Morph ids in every process that unpickles this)
 from gym_morph import DesignSpace
+from gym_morph.vector import MorphVecEnv, batchable
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:
@@ -86,13 +87,41 @@ def check_design_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -
         env.close()
 
 
-#: The vector envs a run can train on: SB3's DummyVecEnv (one process) or SubprocVecEnv.
-VECS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int, **env_kwargs: Any) -> VecEnv:
+    return vec_class([partial(_monitored, env_id, **env_kwargs) for _ in range(n_envs)])
+
+
+#: The vector envs a run can train on, by name: ``batch`` steps all bodies in one call
+#: (:class:`gym_morph.vector.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
+#: ``dummy`` and ``subproc`` are SB3's DummyVecEnv and SubprocVecEnv over Monitor-wrapped envs,
+#: for any env with the design API. Each builds ``n_envs`` envs of an id, made with the env
+#: keywords: ``f(env_id, n_envs, **env_kwargs)``.
+VECS: dict[str, Callable[..., VecEnv]] = {
+    "batch": MorphVecEnv,
+    "dummy": partial(_wrappers_vec, DummyVecEnv),
+    "subproc": partial(_wrappers_vec, SubprocVecEnv),
+}
+#: The name that picks a vector env for the env id: ``batch`` where it can run it (the Morph
+#: envs), ``dummy`` otherwise (see :func:`resolve_vec`).
+AUTO_VEC = "auto"
 #: The vector env a run uses unless told otherwise.
-DEFAULT_VEC = "dummy"
+DEFAULT_VEC = AUTO_VEC
 #: Torch threads of a training process: the networks are small, and one thread is faster than
 #: several that fight the envs for the cores.
 TORCH_THREADS = 1
+
+
+def resolve_vec(env_id: str, vec: str) -> str:
+    """The name in :data:`VECS` of the vector env ``vec`` means for ``env_id``.
+
+    Raises:
+        ValueError: If ``vec`` is neither a name of :data:`VECS` nor :data:`AUTO_VEC`.
+    """
+    if vec == AUTO_VEC:
+        return "batch" if batchable(env_id) else "dummy"
+    if vec not in VECS:
+        raise ValueError(f"vec={vec!r} must be {AUTO_VEC!r} or one of {list(VECS)}")
+    return vec
 
 
 def make_vec_env(
@@ -102,12 +131,14 @@ def make_vec_env(
     seed: int | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> VecEnv:
-    """``n_envs`` Monitor-wrapped envs (made with ``env_kwargs``) in a DummyVecEnv or
-    SubprocVecEnv (``vec``)."""
-    if vec not in VECS:
-        raise ValueError(f"vec={vec!r} must be one of {list(VECS)}")
-    kwargs = dict(env_kwargs or {})
-    venv: VecEnv = VECS[vec]([partial(_monitored, env_id, **kwargs) for _ in range(n_envs)])
+    """``n_envs`` envs of ``env_id``, made with ``env_kwargs``, in the vector env named ``vec``
+    (see :func:`resolve_vec`).
+
+    Raises:
+        ValueError: If ``vec`` is not a name of :data:`VECS` or :data:`AUTO_VEC`, or ``batch``
+            is asked for an env that is not a Morph env.
+    """
+    venv: VecEnv = VECS[resolve_vec(env_id, vec)](env_id, n_envs, **dict(env_kwargs or {}))
     if seed is not None:
         venv.seed(seed)
     return venv
