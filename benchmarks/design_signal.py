@@ -40,11 +40,17 @@ import codesign
 from codesign.distribution import DesignDistribution
 from codesign.envs import check_design_env, make_env
 from codesign.evaluation import EpisodeRunner, policy_actor
+from codesign.presets import DEFAULT_PRESET, get_preset
 from codesign.rundir import DESIGN_HISTORY, RunDir
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))  # the toy env of the tests
-# Only the gradient moves the distribution: no pruning, no fine-tuning.
-SIGNAL_SCHEDULE = {"warmup": 0.05, "prune_at": (), "finetune": 0.0}
+# Only the gradient moves the distribution: the default preset's warm-up, then no pruning and
+# no fine-tuning.
+SIGNAL_SCHEDULE = {
+    "warmup": get_preset(DEFAULT_PRESET).schedule.warmup,
+    "prune_at": (),
+    "finetune": 0.0,
+}
 
 
 def _train(env_id: str, timesteps: int, seed: int, out: str, null: bool) -> str:

@@ -312,13 +312,22 @@ PRESETS: dict[str, Preset] = {
         name="default",
         # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr).
         design_optim=AdamConfig(lr=None),
-        design_batch=16,
-        # Phases for budgets of 1e5-1e7 steps: a short warm-up, the prunings early, and half
-        # of the budget to fine-tune the policy on the chosen body (see the README).
-        schedule=Schedule(warmup=0.05, prune_at=(0.1, 0.15, 0.2), finetune=0.5),
-        # Pruning scaled to 3% of the budget; no reward histograms (turn them on for analysis).
+        # Every component starts at the default design (the reference's option; it beat
+        # uniform means in the mean in a 1M-step pilot, see the README).
+        init="default",
+        # 64 episodes per update: the split-half cosine measured a signal-to-noise ratio of
+        # about 0.003-0.01 per episode, so a batch of 64 points at the true gradient with a
+        # cosine of about 0.4-0.6.
+        design_batch=64,
+        # Phases for budgets of 1e5-1e7 steps: a 20% warm-up, so that the returns reward moving
+        # rather than merely staying up when designs start to be scored by them (with updates
+        # from 5%, the Hopper's foot went to its bound and its policy to standing still), the
+        # prunings every 5% after it, and the last half to fine-tune the policy on the chosen
+        # body (see the README).
+        schedule=Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5),
+        # Pruning scaled to 2% of the budget; no reward histograms (turn them on for analysis).
         prune_designs=None,
-        prune_budget=0.03,
+        prune_budget=0.02,
         histogram_designs=100,
         histogram_every=0,
     ),

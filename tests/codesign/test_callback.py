@@ -75,7 +75,8 @@ def test_same_seed_same_result(toy_run, tmp_path):
 
 
 def test_subproc_vec_env_reaches_every_env_and_learns(tmp_path):
-    small = {**TOY, "histogram_every": 0, "n_components": 2, "schedule": {"prune_at": (0.5,)}}
+    schedule = {**TOY["schedule"], "prune_at": (0.5,)}
+    small = {**TOY, "histogram_every": 0, "n_components": 2, "schedule": schedule}
     result = codesign.train(ENV_ID, 8192, seed=1, out=str(tmp_path / "sub"), vec="subproc", **small)
     history = read_jsonl(str(tmp_path / "sub" / "design_history.jsonl"))
     updates = [h for h in history if h["event"] == "update"]

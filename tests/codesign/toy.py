@@ -28,6 +28,7 @@ TOY = dict(
     n_components=4,
     init="uniform",
     design_optim={"lr": 0.05},
+    design_batch=16,
     prune_designs=8,
     histogram_every=8192,
     histogram_designs=10,
