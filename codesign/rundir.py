@@ -258,18 +258,14 @@ def make_config(
     }
 
 
-class RunDir:
-    """A run or sweep directory on disk.
-
-    Args:
-        path: The directory (it need not exist yet); a RunDir is a path-like itself.
-    """
+class _Directory:
+    """A directory on disk, path-like, that need not exist yet."""
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = os.fspath(path)
 
     def __repr__(self) -> str:
-        return f"RunDir({self.path!r})"
+        return f"{type(self).__name__}({self.path!r})"
 
     def __fspath__(self) -> str:
         return self.path
@@ -281,6 +277,14 @@ class RunDir:
     def exists(self) -> bool:
         """Whether the directory exists."""
         return os.path.isdir(self.path)
+
+
+class RunDir(_Directory):
+    """A run or sweep directory on disk.
+
+    Args:
+        path: The directory (it need not exist yet); a RunDir is a path-like itself.
+    """
 
     # ------------------------------------------------------------------------- config
     @property
@@ -659,29 +663,12 @@ def run_name(env_id: str, method: str, seed: int) -> str:
     return f"{env}__{method}__s{int(seed)}"
 
 
-class StudyDir:
+class StudyDir(_Directory):
     """A study directory on disk (``baselines study run``): its runs, its state, its report.
 
     Args:
         path: The directory (it need not exist yet).
     """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = os.fspath(path)
-
-    def __repr__(self) -> str:
-        return f"StudyDir({self.path!r})"
-
-    def __fspath__(self) -> str:
-        return self.path
-
-    def file(self, name: str) -> str:
-        """Path of the file ``name`` inside the directory."""
-        return os.path.join(self.path, name)
-
-    def exists(self) -> bool:
-        """Whether the directory exists."""
-        return os.path.isdir(self.path)
 
     def run(self, name: str) -> RunDir:
         """The directory of the run ``name`` (see :func:`run_name`)."""
