@@ -192,17 +192,7 @@ def final_scores(
     ``env_kwargs`` the run's env keywords.
     """
     common = {"n_envs": n_envs, "normalizer": normalizer, "env_kwargs": env_kwargs}
-    returns, lengths = evaluate_design(
-        model, env_id, design, settings.eval_episodes, seed=seed,
-        deterministic=settings.eval_deterministic, **common,
-    )  # fmt: skip
-    scores: dict[str, float | int | None] = {
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
-        "stochastic_return_mean": None,
-        "stochastic_return_std": None,
-        "timesteps_eval": int(lengths.sum()),
-    }
+    scores = _protocol_scores(model, env_id, design, settings, seed, FINAL_SEEDS, **common)
     if settings.stochastic_eval_episodes:
         # Its own seed stream: the protocol's episodes stay those of a run without it.
         sampled, sampled_lengths = evaluate_design(
@@ -233,9 +223,25 @@ def selection_scores(
     sampled-action episodes are left out: they choose nothing. Same keys as
     :func:`final_scores`.
     """
+    return _protocol_scores(
+        model, env_id, design, settings, seed, SELECTION_SEEDS, n_envs=n_envs,
+        env_kwargs=env_kwargs,
+    )  # fmt: skip
+
+
+def _protocol_scores(
+    model: Any,
+    env_id: str,
+    design: NDArray[np.float64],
+    settings: Any,
+    seed: int,
+    seeds: range,
+    **common: Any,
+) -> dict[str, float | int | None]:
+    """The keys of :func:`final_scores` from the protocol's episodes alone, on ``seeds``."""
     returns, lengths = evaluate_design(
-        model, env_id, design, settings.eval_episodes, n_envs, seed,
-        settings.eval_deterministic, seeds=SELECTION_SEEDS, env_kwargs=env_kwargs,
+        model, env_id, design, settings.eval_episodes, seed=seed,
+        deterministic=settings.eval_deterministic, seeds=seeds, **common,
     )  # fmt: skip
     return {
         "return_mean": float(np.mean(returns)),

@@ -17,21 +17,16 @@ class _AntBatchStep(BatchStep):
     """The batched twin of :class:`MorphAntEnv`'s ``step``; see :class:`BatchStep`."""
 
     fields = ("qpos", "qvel", "xpos", "cfrc_ext")
+    shared = BatchStep.shared + (
+        "_contact_cost_weight",
+        "_contact_force_range",
+        "_include_cfrc_ext_in_observation",
+    )
 
     def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
         super().__init__(envs)
         first = envs[0]
         self._main_body_id = first.data.body(first._main_body).id
-        self._forward_reward_weight = first._forward_reward_weight
-        self._ctrl_cost_weight = first._ctrl_cost_weight
-        self._contact_cost_weight = first._contact_cost_weight
-        self._healthy_reward = first._healthy_reward
-        self._healthy_z_range = first._healthy_z_range
-        self._contact_force_range = first._contact_force_range
-        self._exclude_current_positions_from_observation = (
-            first._exclude_current_positions_from_observation
-        )
-        self._include_cfrc_ext_in_observation = first._include_cfrc_ext_in_observation
 
     def contact_forces(self, g: dict[str, NDArray]) -> NDArray[np.float64]:
         """Each env's clipped external contact forces, ``(n, nbody, 6)``."""

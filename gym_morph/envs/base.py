@@ -278,19 +278,33 @@ class BatchStep:
 
     #: MjData fields that the step reads, gathered into ``g`` after every step and reset.
     fields: ClassVar[tuple[str, ...]] = ("qpos", "qvel")
+    #: Attributes the step reads that are the same for every env of the batch (the env's
+    #: arguments and what derives from them): copied from the first env. A subclass adds its
+    #: own with ``shared = BatchStep.shared + (...)``.
+    shared: ClassVar[tuple[str, ...]] = (
+        "dt",
+        "_slope",
+        "_design_in_obs",
+        "_joint_limit_cost_weight",
+        "_limit_qposadr",
+        "_limit_low",
+        "_limit_span",
+        "_terminate_when_unhealthy",
+        "_forward_reward_weight",
+        "_ctrl_cost_weight",
+        "_healthy_reward",
+        "_healthy_z_range",
+        "_exclude_current_positions_from_observation",
+    )
 
     def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
         first = envs[0]
         n = len(envs)
         self.n = n
-        self.dt = first.dt
-        self._slope = first._slope
-        self._design_in_obs = first._design_in_obs
-        self._joint_limit_cost_weight = first._joint_limit_cost_weight
-        self._limit_qposadr = first._limit_qposadr
-        self._limit_low = first._limit_low
-        self._limit_span = first._limit_span
-        self._terminate_when_unhealthy = bool(first._terminate_when_unhealthy)
+        for name in self.shared:
+            setattr(self, name, getattr(first, name))
+        # The env tests its truth (``and``); the batch masks with ``&``, which needs a bool.
+        self._terminate_when_unhealthy = bool(self._terminate_when_unhealthy)
         self._height_scale = np.empty(n)
         self.init_qpos = np.empty((n, first.model.nq))
         self._design_obs = np.empty((n, first.design_space.dim))

@@ -17,17 +17,7 @@ from gym_morph.envs.base import BatchStep, MorphMujocoEnv
 class _PlanarBatchStep(BatchStep):
     """The batched twin of :class:`_PlanarMorphEnv`'s ``step``; see :class:`BatchStep`."""
 
-    def __init__(self, envs: Sequence[MorphMujocoEnv]) -> None:
-        super().__init__(envs)
-        first = envs[0]
-        self._forward_reward_weight = first._forward_reward_weight
-        self._ctrl_cost_weight = first._ctrl_cost_weight
-        self._healthy_reward = first._healthy_reward
-        self._healthy_z_range = first._healthy_z_range
-        self._healthy_angle_range = first._healthy_angle_range
-        self._exclude_current_positions_from_observation = (
-            first._exclude_current_positions_from_observation
-        )
+    shared = BatchStep.shared + ("_healthy_angle_range",)
 
     def is_healthy(self, g: dict[str, NDArray]) -> NDArray[np.bool_]:
         """Which envs are healthy (the env's ``is_healthy``)."""
