@@ -25,6 +25,7 @@ setup(
         "imageio-ffmpeg>=0.4",
         "tqdm>=4.60",
         "stable-baselines3>=2.9,<3",
+        "sb3-contrib>=2.9,<3",
         "tensorboard>=2.10",
         "scikit-optimize>=0.10.2",
         "matplotlib>=3.7",

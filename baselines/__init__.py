@@ -1,19 +1,20 @@
 """The paper's baselines: the default design, random sampling, Bayesian optimization.
 
-Each trains PPO on fixed designs with the co-design method's presets, policy and evaluation
-protocol (imported from ``codesign``), on local processes or a Ray cluster::
+Each trains the learner (PPO, or any of ``codesign.LEARNERS``) on fixed designs with the
+co-design method's presets, policy and evaluation protocol (imported from ``codesign``), on
+local processes or a Ray cluster::
 
     from baselines import run_baseline
     final = run_baseline("random", "MorphHopper-v0", timesteps=2_000_000, seed=0, out="runs/rnd")
 
-Also: :func:`retrain` (PPO from scratch on the design another run found) and studies
+Also: :func:`retrain` (the learner from scratch on the design another run found) and studies
 (:mod:`baselines.study`: many runs from a TOML spec, and their statistics).
 """
 
 from baselines.compare import load_runs, markdown_table, plot
 from baselines.executors import LocalExecutor, RayExecutor, SerialExecutor, make_executor
 from baselines.study import parse_spec, report, run_study
-from baselines.sweep import RANDOM_BUDGET_FACTOR, Sweep, ppo_trial, run_baseline
+from baselines.sweep import RANDOM_BUDGET_FACTOR, Sweep, run_baseline, train_trial
 from baselines.trainer import retrain, train_fixed_design
 
 __all__ = [
@@ -27,7 +28,7 @@ __all__ = [
     "markdown_table",
     "parse_spec",
     "plot",
-    "ppo_trial",
+    "train_trial",
     "report",
     "retrain",
     "run_baseline",

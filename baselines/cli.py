@@ -37,7 +37,7 @@ A study spec is TOML:
   seeds = [0, 1, 2]
   [methods.default]
   seeds = [0, 1, 2]
-  [methods.retrain]                # PPO from scratch on each co-design run's final design
+  [methods.retrain]                # the learner from scratch on each co-design final design
   seeds = [0, 1, 2]
   [methods.random]                 # budget: the sweep's steps as a multiple of T (default 3)
   seeds = [0, 1, 2]                # trial_fraction: one trial's, default 0.1
@@ -54,7 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="baselines", description="The paper's baselines.")
     sub = parser.add_subparsers(dest="command", required=True)
     for method, text in (
-        ("default", "PPO on the default design for the budget T"),
+        ("default", "the learner (--algo, PPO by default) on the default design for the budget T"),
         ("random", "random designs, one policy each, best pair (budget 3 T)"),
         ("bayesopt", "Bayesian optimization over designs, one policy per proposal (budget T)"),
     ):
@@ -86,10 +86,10 @@ def _parser() -> argparse.ArgumentParser:
         add_preset_arguments(p)
     r = sub.add_parser(
         "retrain",
-        help="PPO from scratch on the final design of a run (co-design's or a baseline's)",
+        help="the learner from scratch on the final design of a run (co-design's or a baseline's)",
     )
     r.add_argument("run_dir", help="a finished run or sweep directory: its final.json's design")
-    r.add_argument("--timesteps", type=_timesteps, required=True, help="PPO training steps")
+    r.add_argument("--timesteps", type=_timesteps, required=True, help="training steps")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", required=True, help="the retrain's run directory (must not exist)")
     r.add_argument(

@@ -15,9 +15,9 @@ A study is written as a TOML spec (read with the standard library's ``tomllib``)
 
     [methods.codesign]
     seeds = [0, 1, 2]
-    [methods.default]              # PPO on the default body for T
+    [methods.default]              # the learner (PPO) on the default body for T
     seeds = [0, 1, 2]
-    [methods.retrain]              # PPO from scratch for T on the co-design run's final design
+    [methods.retrain]              # the learner from scratch for T on co-design's final design
     seeds = [0, 1, 2]              # (of the co-design run of the same seed)
     [methods.random]
     seeds = [0, 1, 2]
@@ -95,8 +95,8 @@ METHODS = ("codesign", "retrain", "default", "random", "bayesopt")
 #: What each method is, for the report.
 METHOD_TEXT = {
     "codesign": "co-design: its final design under its own policy",
-    "retrain": "PPO from scratch on a co-design run's final design",
-    "default": "PPO on the default design",
+    "retrain": "the learner from scratch on a co-design run's final design",
+    "default": "the learner on the default design",
     "random": "random designs, one policy each; the best re-evaluated",
     "bayesopt": "Bayesian optimization, one policy per design; the best re-evaluated",
 }
@@ -432,8 +432,8 @@ def _check_method(
         if timesteps < settings.rollout_size:
             raise check.fail(
                 ("timesteps",),
-                f"timesteps = {timesteps} is less than one PPO rollout of methods.{name} "
-                f"({settings.rollout_size} steps: n_envs x n_steps)",
+                f"timesteps = {timesteps} is less than one rollout of methods.{name}'s "
+                f"learner ({settings.algo}: {settings.rollout_size} steps)",
             )
     elif name in SEARCHES:
         budget = table.get("budget", BUDGET_FACTORS[name])
@@ -448,8 +448,8 @@ def _check_method(
             raise check.fail(
                 path + ("trial_fraction",),
                 f"methods.{name}: a trial of trial_fraction x timesteps = {trial} steps is less "
-                f"than one PPO rollout ({settings.rollout_size} steps); raise trial_fraction or "
-                "timesteps",
+                f"than one rollout of the learner ({settings.algo}: {settings.rollout_size} "
+                "steps); raise trial_fraction or timesteps",
             )
         if total < trial:
             raise check.fail(

@@ -1,6 +1,6 @@
 """The paper's three baselines as sweeps of fixed-design trials (section "Baselines").
 
-- ``default``: PPO on the default design for the whole budget T;
+- ``default``: the learner (PPO unless ``algo`` says otherwise) on the default design for T;
 - ``random``: designs uniform within the bounds, one policy each, a total budget of 3 T by
   default (the paper's allowance) split into trials of ``design_timesteps`` (default T / 10);
   the best design-policy pair is reported;
@@ -62,8 +62,8 @@ SEARCHES = ("random", "bayesopt")
 _SETTINGS_BEFORE = {"env_kwargs": {}, "reevaluate": False}
 
 
-def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
-    """A real trial: PPO on ``spec["design"]`` (the fixed-design trainer)."""
+def train_trial(spec: dict[str, Any]) -> dict[str, Any]:
+    """A real trial: the learner on ``spec["design"]`` (the fixed-design trainer)."""
     from baselines.trainer import train_fixed_design
 
     return train_fixed_design(
@@ -82,7 +82,7 @@ def ppo_trial(spec: dict[str, Any]) -> dict[str, Any]:
     ).to_dict()
 
 
-def ppo_reevaluation(spec: dict[str, Any]) -> dict[str, Any]:
+def reevaluate_trial(spec: dict[str, Any]) -> dict[str, Any]:
     """The chosen trial's design and final policy scored again by the protocol, on the seeds of
     final scores (``spec``: ``trial_dir``, ``seed``, ``env_kwargs``).
 
@@ -116,17 +116,17 @@ class Sweep:
         executor: Where trials run.
         progress: Show a progress bar over trials.
         reevaluate_fn: Scores the chosen trial again (top-level, picklable; see
-            :func:`ppo_reevaluation`).
+            :func:`reevaluate_trial`).
     """
 
     def __init__(
         self,
         out: str,
         settings: dict[str, Any],
-        trial_fn: TrialFn = ppo_trial,
+        trial_fn: TrialFn = train_trial,
         executor: Any = None,
         progress: bool = False,
-        reevaluate_fn: TrialFn = ppo_reevaluation,
+        reevaluate_fn: TrialFn = reevaluate_trial,
     ) -> None:
         self.out = out
         self.dir = RunDir(out)
@@ -346,12 +346,12 @@ def run_baseline(
     preset: str = DEFAULT_PRESET,
     executor: Any = None,
     workers: int = 1,
-    trial_fn: TrialFn = ppo_trial,
+    trial_fn: TrialFn = train_trial,
     space: DesignSpace | None = None,
     n_initial_points: int = 3,
     progress: bool = False,
     env_kwargs: Mapping[str, Any] | None = None,
-    reevaluate_fn: TrialFn = ppo_reevaluation,
+    reevaluate_fn: TrialFn = reevaluate_trial,
     command: list[str] | None = None,
     **overrides: Any,
 ) -> RunResult:
@@ -367,7 +367,7 @@ def run_baseline(
         total_timesteps: Budget of the whole sweep (default: :data:`RANDOM_BUDGET_FACTOR` T
             for ``random``, :data:`BAYESOPT_BUDGET_FACTOR` T for ``bayesopt``; ``default``
             always uses T in one trial).
-        preset: The PPO preset (the method's).
+        preset: The preset (the method's).
         executor: A :mod:`baselines.executors` executor; default local processes.
         workers: Trials at once (also the size of Bayesian optimization's batches).
         trial_fn: Runs one trial (tests pass cheap synthetic objectives here).

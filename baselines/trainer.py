@@ -1,4 +1,4 @@
-"""The fixed-design trainer: PPO on one body for a step budget, scored by the co-design protocol.
+"""The fixed-design trainer: the learner on one body for a budget, scored by the co-design protocol.
 
 It imports everything that must match co-design (settings resolution, policy setup, observation
 scaling, evaluation protocol, run-directory format, result record) from ``codesign``, so a
@@ -35,7 +35,7 @@ from codesign.evaluation import (
 )
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
 from codesign.rundir import RunDir, RunDirError, RunResult, make_config
-from codesign.training import build_ppo
+from codesign.training import build_model
 
 logger = logging.getLogger(__name__)
 
@@ -63,7 +63,8 @@ def train_fixed_design(
     command: list[str] | None = None,
     **overrides: Any,
 ) -> RunResult:
-    """Train PPO on ``design`` for ``total_timesteps`` steps and evaluate the final policy.
+    """Train the preset's learner (PPO by default) on ``design`` for ``total_timesteps`` steps
+    and evaluate the final policy.
 
     Args:
         env_id: An env with the gym_morph design API.
@@ -103,8 +104,8 @@ def train_fixed_design(
     settings = resolve_settings(preset, n_envs=n_envs, **overrides)
     if total_timesteps < settings.rollout_size:
         raise ValueError(
-            f"total_timesteps={total_timesteps} is less than one PPO rollout "
-            f"({settings.rollout_size} steps)"
+            f"total_timesteps={total_timesteps} is less than one rollout of the learner "
+            f"({settings.algo}: {settings.rollout_size} steps)"
         )
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
@@ -113,7 +114,7 @@ def train_fixed_design(
     venv = make_vec_env(env_id, settings.n_envs, vec=vec, seed=seed, env_kwargs=env_kwargs)
     try:
         venv.env_method("set_design", x)  # takes effect at learn()'s first reset
-        model = build_ppo(venv, settings, space.dim, seed)
+        model = build_model(venv, settings, space.dim, seed, int(total_timesteps))
         venv = model.get_env()
         if run is not None:
             config = make_config(
@@ -165,8 +166,8 @@ def retrain(
     command: list[str] | None = None,
     **overrides: Any,
 ) -> RunResult:
-    """PPO from scratch on the design in ``run_dir``'s ``final.json``: the design's quality
-    apart from the policy that found it.
+    """The learner (``run_dir``'s, unless told otherwise) from scratch on the design in
+    ``run_dir``'s ``final.json``: the design's quality apart from the policy that found it.
 
     Args:
         run_dir: A finished run or sweep directory (co-design or any baseline).

@@ -27,12 +27,12 @@ from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
 from codesign.envs import check_design_env, make_env, make_vec_env
 from codesign.presets import Schedule, get_preset
-from codesign.training import build_ppo
+from codesign.training import build_model
 
 
 def build(env_id: str, preset, seed: int) -> PPO:
     space = check_design_env(env_id)
-    return build_ppo(make_vec_env(env_id, preset.n_envs, seed=seed), preset, space.dim, seed)
+    return build_model(make_vec_env(env_id, preset.n_envs, seed=seed), preset, space.dim, seed)
 
 
 def main() -> None:

@@ -44,7 +44,7 @@ from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
 from codesign.envs import TORCH_THREADS, check_design_env, make_env, make_vec_env
 from codesign.presets import Schedule, get_preset
-from codesign.training import build_ppo
+from codesign.training import build_model
 from gym_morph import UniformDesignSampler
 from gym_morph.vector import MorphVecEnv, _ThreadedPhysics, default_threads
 
@@ -192,7 +192,7 @@ def bench_engines(robot: str, n_envs: int, threads: int, steps: int, repeats: in
 def codesign_model(env_id: str, venv: VecEnv, preset, total: int, seed: int):
     space = check_design_env(env_id)
     venv.seed(seed)
-    model = build_ppo(venv, preset, space.dim, seed)
+    model = build_model(venv, preset, space.dim, seed)
     callback = CoDesignCallback(
         DesignDistribution(space.dim, preset.n_components, rng=np.random.default_rng(seed)),
         space,

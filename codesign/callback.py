@@ -1,6 +1,7 @@
 """The co-design optimizer as a Stable-Baselines3 callback (the paper's Algorithm 1).
 
-PPO trains one policy on every body; this callback owns the design distribution around it:
+The learner (PPO by default, or any SB3 or sb3-contrib algorithm) trains one policy on every
+body; this callback owns the design distribution around it:
 
 - it installs a :class:`~codesign.distribution.MixtureSampler` in every training env (through
   ``env_method``, so it reaches envs behind wrappers and in subprocesses); each env then draws a
@@ -21,11 +22,13 @@ its records go to the run directory through :class:`~codesign.rundir.RunDir`.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from codesign.distribution import (
@@ -44,6 +47,13 @@ from gym_morph import DesignSpace
 #: this many designs, and at most the paper's 100.
 PRUNE_DESIGNS_MIN = 3
 PRUNE_DESIGNS_MAX = 100
+
+
+def learner_optimizers(model: Any) -> list[torch.optim.Optimizer]:
+    """Every torch optimizer of an SB3 model: PPO's one, SAC's actor, critic and entropy ones."""
+    names = model._get_torch_save_params()[0]  # "policy", "actor.optimizer", ...
+    found = [operator.attrgetter(name)(model) for name in names]
+    return [o for o in found if isinstance(o, torch.optim.Optimizer)]
 
 
 class CoDesignCallback(BaseCallback):
@@ -384,10 +394,12 @@ class CoDesignCallback(BaseCallback):
         removed = dist.prune(np.where(np.isfinite(scores), scores, 0.0))
         self.prunes_done += 1
         # The reference resets both optimizers after a pruning: the surviving components and
-        # the policy start fresh moment estimates.
+        # the policy start fresh moment estimates (every optimizer of the learner: an actor's
+        # and a critic's too).
         self.optimizer.reset()
         if self.model is not None:
-            self.model.policy.optimizer.state.clear()
+            for optimizer in learner_optimizers(self.model):
+                optimizer.state.clear()
         self._record(
             "prune",
             scores=[None if not math.isfinite(s) else s for s in scores.tolist()],

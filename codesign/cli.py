@@ -43,8 +43,9 @@ class ProgressBar(BaseCallback):
         self.bar: tqdm | None = None
 
     def _on_training_start(self) -> None:
-        # PPO stops at the first whole rollout at or past the budget.
-        rollout = self.model.n_steps * self.model.n_envs
+        # The learner stops at the first whole rollout at or past the budget.
+        per_env = getattr(self.model, "n_steps", None) or self.model.train_freq.frequency
+        rollout = per_env * self.model.n_envs
         total = -(-self.total // rollout) * rollout
         self.bar = tqdm(
             total=total,
@@ -65,11 +66,14 @@ class ProgressBar(BaseCallback):
         cd = self.codesign
         phase = cd.schedule.phase(self.num_timesteps, cd.total_timesteps)
         returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
+        # Not drawn here (an off-policy learner starts a rollout every step): the bar redraws
+        # itself at most every half second.
         self.bar.set_postfix(
             phase=phase,
             alive=cd.distribution.n_alive,
             ret=f"{sum(returns) / len(returns):.0f}" if returns else "-",
             eval_steps=cd.eval_timesteps,
+            refresh=False,
         )
 
     def _on_training_end(self) -> None:

@@ -68,7 +68,8 @@ class EpisodeRunner:
 
         Args:
             designs: Designs in physical units.
-            act: Maps a batch of raw observations to a batch of actions.
+            act: Maps a batch of raw observations, the env slots they come from and whether
+                each is its episode's first, to a batch of actions (:func:`policy_actor`).
             rng: Draws each episode's reset seed.
             seeds: The range the reset seeds come from (:data:`SELECTION_SEEDS` or
                 :data:`FINAL_SEEDS`).
@@ -90,7 +91,8 @@ class EpisodeRunner:
             start(slot)
         while active:
             slots = sorted(active)
-            actions = act(np.stack([obs[s] for s in slots]))
+            first = np.array([lengths[active[s]] == 0 for s in slots])
+            actions = act(np.stack([obs[s] for s in slots]), slots, first)
             for slot, action in zip(slots, actions):
                 index = active[slot]
                 obs[slot], reward, terminated, truncated, _ = self.envs[slot].step(action)
@@ -108,9 +110,60 @@ class EpisodeRunner:
             env.close()
 
 
-def policy_actor(
-    model: Any, deterministic: bool, normalizer: Any = None
-) -> Callable[[NDArray[np.float64]], NDArray]:
+class PolicyActor:
+    """The ``act`` function of :meth:`EpisodeRunner.run` for an SB3 model.
+
+    Observations are normalized with the training statistics (``normalizer``), without updating
+    them. A recurrent policy (RecurrentPPO's) keeps one hidden state per env slot, started anew
+    at each episode's first step.
+
+    Args:
+        model: An SB3 model.
+        deterministic: Act with the policy's mean action.
+        normalizer: A ``VecNormalize`` whose statistics scale the observations, or None.
+    """
+
+    def __init__(self, model: Any, deterministic: bool, normalizer: Any = None) -> None:
+        self.model = model
+        self.deterministic = deterministic
+        self.normalizer = normalizer
+        self.recurrent = hasattr(model.policy, "lstm_hidden_state_shape")
+        self.states: tuple[NDArray, ...] | None = None
+
+    def __call__(
+        self,
+        obs: NDArray[np.float64],
+        slots: Sequence[int] | None = None,
+        first: NDArray[np.bool_] | None = None,
+    ) -> NDArray:
+        """Actions for ``obs`` (a batch); ``slots`` and ``first`` as :meth:`EpisodeRunner.run`
+        gives them (by default: slots 0..n-1, each episode's first step at the first call)."""
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs)
+        if not self.recurrent:
+            return self.model.predict(obs, deterministic=self.deterministic)[0]
+        slots = list(range(len(obs))) if slots is None else list(slots)
+        width = max(slots) + 1
+        if first is None:
+            first = np.full(len(slots), self.states is None)
+        if self.states is None or self.states[0].shape[1] < width:
+            layers, _, hidden = self.model.policy.lstm_hidden_state_shape
+            grown = tuple(np.zeros((layers, width, hidden), dtype=np.float32) for _ in range(2))
+            if self.states is not None:
+                for new, old in zip(grown, self.states):
+                    new[:, : old.shape[1]] = old
+            self.states = grown
+        state = tuple(s[:, slots] for s in self.states)
+        actions, state = self.model.predict(
+            obs, state=state, episode_start=np.asarray(first, dtype=np.float32),
+            deterministic=self.deterministic,
+        )  # fmt: skip
+        for stored, new in zip(self.states, state):
+            stored[:, slots] = new
+        return actions
+
+
+def policy_actor(model: Any, deterministic: bool, normalizer: Any = None) -> PolicyActor:
     """An ``act`` function for :meth:`EpisodeRunner.run` from an SB3 model.
 
     Observations are normalized with the training ``VecNormalize`` statistics (without updating
@@ -118,14 +171,7 @@ def policy_actor(
     """
     if normalizer is None:
         normalizer = model.get_vec_normalize_env()
-
-    def act(obs: NDArray[np.float64]) -> NDArray:
-        if normalizer is not None:
-            obs = normalizer.normalize_obs(obs)
-        actions, _ = model.predict(obs, deterministic=deterministic)
-        return actions
-
-    return act
+    return PolicyActor(model, deterministic, normalizer)
 
 
 def evaluate_design(

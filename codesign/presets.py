@@ -1,9 +1,15 @@
-"""Every hyperparameter, in one place: PPO presets and the co-design schedule.
+"""Every hyperparameter, in one place: the learners, the presets and the co-design schedule.
 
 The co-design optimizer and the baselines import these; nothing else defines them. The
 evaluation protocol's constants live with the protocol, in :mod:`codesign.evaluation`.
 :func:`resolve_settings` is the one way a run's settings are made (a preset, overrides, or the
 settings a run directory saved).
+
+Learners (:data:`LEARNERS`, chosen by the preset field ``algo``): ``ppo`` (default), ``a2c``,
+``trpo`` and ``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq`` off-policy.
+PPO's hyperparameters are the preset's own fields (measured here, see the README); every other
+learner starts from RL Baselines3 Zoo's MuJoCo settings, as :class:`Learner` ``settings`` say
+(file and entry in ``source``), and ``algo_kwargs`` changes any of them.
 
 - ``paper``: the reference implementation's values (``docs/reference.md``, "PPO settings of the
   reference" and "Design distribution and its update"), made for 1e9 steps.
@@ -16,15 +22,149 @@ settings a run directory saved).
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 
 from codesign.distribution import AdamConfig
 from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_EPISODES, STOCHASTIC_EVAL_EPISODES
+
+
+@dataclass(frozen=True)
+class Learner:
+    """An SB3 or sb3-contrib algorithm that co-design and the baselines can train with.
+
+    Attributes:
+        name: The name ``algo`` takes (``"sac"``).
+        package: ``"stable_baselines3"`` or ``"sb3_contrib"``.
+        class_name: The algorithm's class in that package (``"SAC"``).
+        on_policy: Whether it learns from its own rollouts only (no replay buffer).
+        policy: The policy class name it is built with.
+        settings: Keyword arguments of the class beyond its own defaults. Two keys are ours:
+            ``action_noise_std`` (a Gaussian action noise of that standard deviation, for
+            TD3) and learning rates written ``"lin_X"`` (linear decay from X to 0, the Zoo's
+            notation).
+        source: Where ``settings`` come from.
+    """
+
+    name: str
+    package: str
+    class_name: str
+    on_policy: bool
+    policy: str = "MlpPolicy"
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    def load(self) -> type:
+        """The algorithm's class (importing sb3-contrib only when it is needed)."""
+        return getattr(importlib.import_module(self.package), self.class_name)
+
+
+#: The learner a run uses unless told otherwise.
+DEFAULT_ALGO = "ppo"
+
+#: Every learner ``algo`` can name. PPO's hyperparameters are the :class:`Preset` fields listed
+#: in :data:`PPO_FIELDS`; the others' come from RL Baselines3 Zoo (``hyperparams/*.yml``),
+#: Hopper entries where the Zoo has one.
+LEARNERS: dict[str, Learner] = {
+    learner.name: learner
+    for learner in (
+        Learner(
+            "ppo", "stable_baselines3", "PPO", on_policy=True,
+            source="the preset's fields (PPO_FIELDS); see the README for how they were chosen",
+        ),
+        Learner(
+            "a2c", "stable_baselines3", "A2C", on_policy=True,
+            settings={
+                "n_steps": 8, "gamma": 0.99, "gae_lambda": 0.9, "ent_coef": 0.0,
+                "vf_coef": 0.4, "max_grad_norm": 0.5, "use_rms_prop": True,
+                "normalize_advantage": False, "learning_rate": "lin_0.00096", "use_sde": True,
+                "policy_kwargs": {"log_std_init": -2, "ortho_init": False},
+            },
+            source="a2c.yml HopperBulletEnv-v0 (the Zoo has no MuJoCo Hopper entry for A2C), "
+            "without its TimeFeatureWrapper",
+        ),
+        Learner(
+            "trpo", "sb3_contrib", "TRPO", on_policy=True,
+            settings={
+                "n_steps": 1024, "batch_size": 128, "gamma": 0.99, "gae_lambda": 0.95,
+                "sub_sampling_factor": 1, "cg_max_steps": 25, "cg_damping": 0.1,
+                "n_critic_updates": 20, "learning_rate": 1e-3,
+            },
+            source="trpo.yml Hopper-v4",
+        ),
+        Learner(
+            "recurrent_ppo", "sb3_contrib", "RecurrentPPO", on_policy=True,
+            policy="MlpLstmPolicy",
+            settings={
+                "n_steps": 512, "batch_size": 32, "gamma": 0.999, "learning_rate": 9.80828e-05,
+                "ent_coef": 0.00229519, "clip_range": 0.2, "n_epochs": 5, "gae_lambda": 0.99,
+                "max_grad_norm": 0.7, "vf_coef": 0.835671,
+                "policy_kwargs": {
+                    "log_std_init": -2, "ortho_init": False, "activation_fn": "relu",
+                    "net_arch": {"pi": [256, 256], "vf": [256, 256]},
+                },
+            },
+            source="ppo_lstm.yml Hopper-v3",
+        ),
+        Learner(
+            "sac", "stable_baselines3", "SAC", on_policy=False,
+            settings={"learning_starts": 10_000},
+            source="sac.yml Hopper-v3 (the MuJoCo defaults: SAC's own, learning_starts 10000)",
+        ),
+        Learner(
+            "td3", "stable_baselines3", "TD3", on_policy=False,
+            settings={"learning_starts": 10_000, "action_noise_std": 0.1},
+            source="td3.yml's MuJoCo settings (learning_starts 10000, Gaussian action noise "
+            "0.1); TD3's own defaults otherwise",
+        ),
+        Learner(
+            "tqc", "sb3_contrib", "TQC", on_policy=False,
+            settings={"learning_starts": 10_000, "top_quantiles_to_drop_per_net": 5},
+            source="tqc.yml's MuJoCo settings (SAC's: learning_starts 10000) with the Hopper "
+            "value of top_quantiles_to_drop_per_net (5, as the TQC paper's Hopper)",
+        ),
+        Learner(
+            "crossq", "sb3_contrib", "CrossQ", on_policy=False,
+            settings={
+                "buffer_size": 1_000_000, "learning_rate": 1e-3, "learning_starts": 5000,
+                "policy_delay": 3,
+                "policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}},
+            },
+            source="crossq.yml Hopper-v4 (critics of 2048 x 2048: slow on a CPU; "
+            'algo_kwargs \'{"policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [256, 256]}}}\' '
+            "is a lighter choice)",
+        ),
+    )
+}  # fmt: skip
+
+#: Every off-policy learner takes one gradient step per env step (``gradient_steps=-1`` with
+#: ``train_freq=1``: as many steps as transitions collected), the Zoo's ratio at one env, for
+#: any ``n_envs``.
+OFF_POLICY_SETTINGS: dict[str, Any] = {"train_freq": 1, "gradient_steps": -1}
+
+#: Activation functions by the name JSON and TOML can give.
+ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
+
+#: The :class:`Preset` fields that are PPO's hyperparameters: with any other ``algo`` they do
+#: not apply (that learner's go in ``algo_kwargs``), and setting one is refused.
+PPO_FIELDS = (
+    "n_steps", "batch_size", "n_epochs", "learning_rate", "lr_decay", "clip_range",
+    "clip_decay", "clip_range_vf", "ent_coef", "vf_coef", "gamma", "gae_lambda",
+    "max_grad_norm", "adam_betas", "adam_eps", "net_arch", "log_std_init",
+)  # fmt: skip
+
+
+def get_learner(name: str) -> Learner:
+    """The learner called ``name``."""
+    if name not in LEARNERS:
+        raise ValueError(f"unknown algo {name!r}; choose one of {sorted(LEARNERS)}")
+    return LEARNERS[name]
 
 
 @dataclass(frozen=True)
@@ -65,8 +205,9 @@ class Schedule:
         if total_timesteps < needed:
             raise ValueError(
                 f"total_timesteps={total_timesteps} is too small for this schedule: every phase "
-                f"needs at least one PPO rollout of {rollout_size} steps (n_envs x n_steps); use "
-                f"at least {needed} steps, or fewer envs or steps per rollout"
+                f"needs at least one rollout of the learner ({rollout_size} steps: n_envs x "
+                f"n_steps, or n_envs for an off-policy learner); use at least {needed} steps, or "
+                "fewer envs or steps per rollout"
             )
 
     def phase(self, timesteps: int, total_timesteps: int) -> str:
@@ -80,12 +221,19 @@ class Schedule:
 
 @dataclass(frozen=True)
 class Preset:
-    """A complete hyperparameter set for co-design training (and the baselines' PPO).
+    """A complete hyperparameter set for co-design training (and the baselines' learner).
 
     Attributes:
         name: Preset name.
+        algo: The learner, a name in :data:`LEARNERS` (``ppo``, ``a2c``, ``trpo``,
+            ``recurrent_ppo``, ``sac``, ``td3``, ``tqc``, ``crossq``).
+        algo_kwargs: Keyword arguments of the learner's class, on top of its settings (for
+            ``ppo``, those made from the fields below), e.g. ``{"learning_starts": 1000}``.
+        save_replay_buffer: Checkpoints hold an off-policy learner's replay buffer, so that a
+            resumed run continues where it stopped (off: a resumed run refills it).
         n_envs: Parallel environments (the paper's 8).
-        n_steps: Steps per env per PPO rollout.
+        n_steps: Steps per env per PPO rollout (this and the fields down to ``log_std_init``
+            are PPO's; any other learner's go in ``algo_kwargs``).
         batch_size: PPO minibatch size.
         n_epochs: PPO epochs per rollout.
         learning_rate: PPO Adam learning rate (initial value when decayed).
@@ -126,6 +274,9 @@ class Preset:
     """
 
     name: str
+    algo: str = DEFAULT_ALGO
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    save_replay_buffer: bool = True
     n_envs: int = 8
     n_steps: int = 256
     batch_size: int = 256
@@ -161,9 +312,19 @@ class Preset:
     stochastic_eval_episodes: int = STOCHASTIC_EVAL_EPISODES
 
     @property
+    def learner(self) -> Learner:
+        """The learner ``algo`` names."""
+        return get_learner(self.algo)
+
+    @property
     def rollout_size(self) -> int:
-        """Steps per PPO iteration: ``n_envs * n_steps``."""
-        return self.n_envs * self.n_steps
+        """Steps per iteration of the learner: ``n_envs`` x its ``n_steps`` (on-policy) or
+        ``train_freq`` (off-policy)."""
+        kwargs = self._learner_settings()
+        per_env = kwargs["n_steps"] if self.learner.on_policy else kwargs["train_freq"]
+        if isinstance(per_env, (list, tuple)):  # SB3's (frequency, "step")
+            per_env = per_env[0]
+        return self.n_envs * int(per_env)
 
     def validate(self) -> None:
         """Raise ValueError on a negative, zero or inconsistent setting."""
@@ -194,7 +355,18 @@ class Preset:
                 raise ValueError(f"{key}={getattr(self, key)} must be >= 0")
         if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
             raise ValueError(f"gamma={self.gamma} must be in (0, 1] and gae_lambda in [0, 1]")
-        if self.batch_size > self.rollout_size:
+        learner = get_learner(self.algo)
+        if not isinstance(self.algo_kwargs, Mapping):
+            raise ValueError(
+                f"algo_kwargs={self.algo_kwargs!r} must be a mapping such as "
+                '{"learning_starts": 1000}'
+            )
+        if self.design_per_rollout and not learner.on_policy:
+            raise ValueError(
+                f"design_per_rollout (the reference's one design per env per rollout) needs an "
+                f"on-policy learner; {self.algo} is off-policy: use design_batch instead"
+            )
+        if self.algo == "ppo" and self.batch_size > self.rollout_size:
             raise ValueError(
                 f"batch_size={self.batch_size} is larger than a rollout "
                 f"(n_envs x n_steps = {self.rollout_size})"
@@ -236,6 +408,56 @@ class Preset:
         rest = {k: v for k, v in data.items() if k != "name"}
         return cls(name=data["name"]).replace(**rest)
 
+    def learner_kwargs(
+        self, action_space: Any = None, total_timesteps: int | None = None
+    ) -> dict[str, Any]:
+        """Keyword arguments of the learner's class (but the policy and the env).
+
+        Args:
+            action_space: The env's action space (needed for ``action_noise_std``).
+            total_timesteps: The budget: a replay buffer is never made larger than it (the
+                same learning, less memory and smaller checkpoints).
+        """
+        kwargs = self._learner_settings()
+        noise_std = kwargs.pop("action_noise_std", None)
+        if noise_std is not None:
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            if action_space is None:
+                raise ValueError(f"{self.algo}'s action noise needs the env's action space")
+            dim = int(np.prod(action_space.shape))
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), noise_std * np.ones(dim))
+        lr = kwargs.get("learning_rate")
+        if isinstance(lr, str):
+            kwargs["learning_rate"] = _parse_schedule(lr)
+        policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
+        if isinstance(policy_kwargs.get("activation_fn"), str):
+            name = policy_kwargs["activation_fn"]
+            if name not in ACTIVATIONS:
+                raise ValueError(
+                    f"activation_fn={name!r} is unknown; choose one of {sorted(ACTIVATIONS)}"
+                )
+            policy_kwargs["activation_fn"] = ACTIVATIONS[name]
+        if policy_kwargs:
+            kwargs["policy_kwargs"] = policy_kwargs
+        if not self.learner.on_policy and total_timesteps is not None:
+            kwargs["buffer_size"] = int(min(kwargs.get("buffer_size", 1_000_000), total_timesteps))
+        return kwargs
+
+    def _learner_settings(self) -> dict[str, Any]:
+        # The learner's settings with algo_kwargs on top (policy_kwargs merged key by key).
+        learner = get_learner(self.algo)
+        if learner.name == "ppo":
+            base = self.ppo_kwargs()
+        else:
+            base = {**(OFF_POLICY_SETTINGS if not learner.on_policy else {}), **learner.settings}
+        extra = dict(self.algo_kwargs)
+        policy_kwargs = {**base.get("policy_kwargs", {}), **extra.pop("policy_kwargs", {})}
+        merged = {**base, **extra}
+        if policy_kwargs:
+            merged["policy_kwargs"] = policy_kwargs
+        return merged
+
     def ppo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``stable_baselines3.PPO`` (policy ``"MlpPolicy"``)."""
         lr: Any = _linear(self.learning_rate) if self.lr_decay else self.learning_rate
@@ -269,6 +491,16 @@ class Preset:
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready copy of every setting."""
         return dataclasses.asdict(self)
+
+
+def _parse_schedule(text: str) -> Any:
+    # The Zoo's "lin_X": linear from X to 0.
+    if text.startswith("lin_"):
+        try:
+            return _linear(float(text[4:]))
+        except ValueError:
+            pass
+    raise ValueError(f"learning_rate={text!r} must be a number or 'lin_X' (linear from X to 0)")
 
 
 class _linear:
@@ -362,7 +594,18 @@ def resolve_settings(
         base = preset
     else:
         base = Preset.from_dict(preset)
-    settings = base.replace(**{k: v for k, v in overrides.items() if v is not None})
+    given = {k: v for k, v in overrides.items() if v is not None}
+    settings = base.replace(**given)
+    if settings.algo != "ppo":
+        ppo_only = sorted(
+            k for k in given if k in PPO_FIELDS and getattr(settings, k) != getattr(base, k)
+        )
+        if ppo_only:
+            raise ValueError(
+                f"{ppo_only} are PPO's settings and do not apply to algo={settings.algo!r}; "
+                f"give that learner's as algo_kwargs (--algo-kwargs "
+                f"'{{\"{ppo_only[0]}\": ...}}'), see codesign.presets.LEARNERS"
+            )
     settings.validate()
     return settings
 

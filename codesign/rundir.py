@@ -7,7 +7,8 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
     design_history.jsonl   (co-design) the distribution after every update, pruning, phase change
     histograms.jsonl       (co-design) reward-histogram samples: designs and their returns
     checkpoint/            the latest checkpoint, replaced atomically: model.zip,
-                           vecnormalize.pkl, state.json, torch_rng.pt
+                           vecnormalize.pkl, state.json, torch_rng.pt, and for an
+                           off-policy learner replay_buffer.pkl (``save_replay_buffer``)
     final.json             the result (:class:`RunResult`): design, evaluation return, steps used
 
 A sweep directory (``baselines default|random|bayesopt``) holds::
@@ -71,6 +72,7 @@ MODEL = "model.zip"
 VEC_NORMALIZE = "vecnormalize.pkl"
 STATE = "state.json"
 TORCH_RNG = "torch_rng.pt"
+REPLAY_BUFFER = "replay_buffer.pkl"
 SWEEP = "sweep.json"
 TRIALS = "trials"
 TRIALS_TABLE = "trials.csv"
@@ -482,8 +484,11 @@ class RunDir(_Directory):
         """Whether a checkpoint exists."""
         return os.path.isdir(self.checkpoint_dir)
 
-    def save_checkpoint(self, model: Any, state: dict[str, Any]) -> None:
-        """Write a checkpoint: the model, its normalization statistics, ``state``, torch's RNG.
+    def save_checkpoint(
+        self, model: Any, state: dict[str, Any], save_replay_buffer: bool = False
+    ) -> None:
+        """Write a checkpoint: the model, its normalization statistics, ``state``, torch's RNG,
+        and, with ``save_replay_buffer``, an off-policy learner's replay buffer.
 
         The new checkpoint is built beside the old one, then swapped in: a crash at any point
         leaves a complete checkpoint behind. ``state["wall_time_s"]`` is also recorded in
@@ -494,6 +499,8 @@ class RunDir(_Directory):
         shutil.rmtree(tmp, ignore_errors=True)
         os.makedirs(tmp)
         model.save(os.path.join(tmp, MODEL))
+        if save_replay_buffer and getattr(model, "replay_buffer", None) is not None:
+            model.save_replay_buffer(os.path.join(tmp, REPLAY_BUFFER))
         vec_normalize = model.get_vec_normalize_env()
         if vec_normalize is not None:
             vec_normalize.save(os.path.join(tmp, VEC_NORMALIZE))
@@ -516,21 +523,29 @@ class RunDir(_Directory):
         Raises:
             RunDirError: If there is no checkpoint, or a file of it is missing or damaged.
         """
-        from stable_baselines3 import PPO
-
         from codesign.envs import DesignVecNormalize
 
-        algo = algo or PPO
+        algo = algo or self.learner_class()
         advice = "The checkpoint cannot be restored; start the run again in a new --out."
         state = read_json(self._checkpoint_file(STATE), advice)
+        buffer = os.path.join(self.checkpoint_dir, REPLAY_BUFFER)
         try:
             wrapped = DesignVecNormalize.load(self._checkpoint_file(VEC_NORMALIZE), venv)
             model = algo.load(self._checkpoint_file(MODEL), env=wrapped, device="cpu")
+            if os.path.exists(buffer):
+                model.load_replay_buffer(buffer)
             rng_state = torch.load(self._checkpoint_file(TORCH_RNG))
         except (EOFError, pickle.UnpicklingError, zipfile.BadZipFile, RuntimeError) as err:
             raise RunDirError(f"{self.checkpoint_dir} is damaged ({err}). {advice}") from None
         torch.set_rng_state(rng_state)
         return model, wrapped, state
+
+    def learner_class(self) -> type:
+        """The class of the run's learner (``algo`` in its settings; PPO in directories made
+        before there was a choice)."""
+        from codesign.presets import DEFAULT_ALGO, get_learner
+
+        return get_learner(self.settings().get("algo", DEFAULT_ALGO)).load()
 
     def load_policy(self, algo: type | None = None) -> tuple[Any, Any]:
         """The run's final policy: ``(model, normalizer)``, with no env attached.
@@ -543,8 +558,6 @@ class RunDir(_Directory):
             RunDirError: If the directory holds no policy (an unfinished run, or a baseline
                 sweep, whose policies are its trials'), or a policy file is damaged.
         """
-        from stable_baselines3 import PPO
-
         self._require_dir()
         if not self.has_checkpoint:
             if os.path.exists(self.file(SWEEP)):
@@ -557,7 +570,7 @@ class RunDir(_Directory):
                 f"{self.path} has no {CHECKPOINT}/ folder, so no policy to load; is it a run "
                 "directory of `codesign train`?"
             )
-        algo = algo or PPO
+        algo = algo or self.learner_class()
         advice = "The policy cannot be loaded; run the training again."
         try:
             model = algo.load(self._checkpoint_file(MODEL), device="cpu")

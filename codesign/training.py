@@ -2,10 +2,11 @@
 
 A run goes through four stages, one function each: :func:`_resolve` (settings from a preset and
 overrides, or from the run directory when resuming), :func:`_build` (envs, distribution,
-callback and PPO, restored from the checkpoint when resuming), :func:`_learn` (PPO with the
-co-design callback and checkpoints, interrupt-safe) and :func:`_finish` (the final evaluation and
-``final.json``). The files of the run directory are those of :mod:`codesign.rundir`;
-:func:`build_ppo` is the one place where the policy and its observation scaling are set up.
+callback and the learner, PPO unless the preset's ``algo`` says otherwise, restored from the
+checkpoint when resuming), :func:`_learn` (the learner with the co-design callback and
+checkpoints, interrupt-safe) and :func:`_finish` (the final evaluation and ``final.json``). The
+files of the run directory are those of :mod:`codesign.rundir`; :func:`build_model` is the one
+place where the learner, its policy and its observation scaling are set up.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv
@@ -91,7 +92,7 @@ def train(
     Args:
         env_id: A Gymnasium id of an env with the gym_morph design API.
         total_timesteps: Training budget T (evaluation steps are counted apart).
-        seed: Seeds PPO, the envs, the initial distribution and the evaluations.
+        seed: Seeds the learner, the envs, the initial distribution and the evaluations.
         out: Run directory; None keeps nothing on disk. It must not exist unless ``resume``.
         preset: A preset name (``"default"``, ``"paper"``) or a :class:`Preset`.
         n_envs: Overrides the preset's number of parallel envs.
@@ -217,8 +218,8 @@ def _resolve(
     )  # fmt: skip
 
 
-def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallback]:
-    """The envs, the distribution, the callback and PPO (restored when resuming).
+def _build(setup: _Setup, command: list[str] | None) -> tuple[BaseAlgorithm, CoDesignCallback]:
+    """The envs, the distribution, the callback and the learner (restored when resuming).
 
     The run directory appears only once everything is built, so that a setup error leaves
     nothing behind to refuse the next attempt.
@@ -253,7 +254,7 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[PPO, CoDesignCallb
             codesign.load_state_dict(state["callback"])
             model.num_timesteps = int(state["num_timesteps"])
         else:
-            model = build_ppo(venv, s, setup.space.dim, setup.seed)
+            model = build_model(venv, s, setup.space.dim, setup.seed, setup.total_timesteps)
             venv = model.get_env()
         if run is not None:
             if setup.resume:
@@ -318,13 +319,13 @@ class _Checkpointer(BaseCallback):
 
 
 def _learn(
-    model: PPO,
+    model: BaseAlgorithm,
     codesign: CoDesignCallback,
     setup: _Setup,
     start: float,
     callbacks: Callable[[CoDesignCallback], list[BaseCallback]] | None,
 ) -> None:
-    """PPO with the co-design callback to the budget, with checkpoints; Ctrl-C saves one."""
+    """The learner and the co-design callback to the budget, checkpointed; Ctrl-C saves one."""
 
     def save(state: dict[str, Any]) -> None:
         if setup.run is not None:
@@ -335,6 +336,7 @@ def _learn(
                     "callback": state,
                     "wall_time_s": time.perf_counter() - start,
                 },
+                save_replay_buffer=setup.settings.save_replay_buffer,
             )
 
     checkpointer = _Checkpointer(save, setup.checkpoint_every, codesign.state_dict)
@@ -358,7 +360,9 @@ def _learn(
     save(codesign.state_dict())
 
 
-def _finish(model: PPO, codesign: CoDesignCallback, setup: _Setup, start: float) -> RunResult:
+def _finish(
+    model: BaseAlgorithm, codesign: CoDesignCallback, setup: _Setup, start: float
+) -> RunResult:
     """The final evaluation of the mode design; ``final.json``."""
     design = codesign.final_design()
     scores = final_scores(
@@ -390,19 +394,27 @@ def _finish(model: PPO, codesign: CoDesignCallback, setup: _Setup, start: float)
     return result
 
 
-def build_ppo(venv: VecEnv, settings: Preset, design_dim: int, seed: int) -> PPO:
-    """PPO with the preset's hyperparameters, on ``venv`` wrapped in design-aware normalization.
+def build_model(
+    venv: VecEnv,
+    settings: Preset,
+    design_dim: int,
+    seed: int,
+    total_timesteps: int | None = None,
+) -> BaseAlgorithm:
+    """The preset's learner (``settings.algo``) on ``venv`` wrapped in design-aware normalization.
 
-    The one place where the policy architecture and the observation scaling are set up: the
+    The one place where the learner, its policy and the observation scaling are set up: the
     co-design runner, the baselines' fixed-design trainer and the benchmarks build their models
-    here.
+    here. ``total_timesteps`` caps an off-policy learner's replay buffer at the budget.
     """
+    kwargs = settings.learner_kwargs(venv.action_space, total_timesteps)
     venv = DesignVecNormalize(
         venv,
         design_dim=design_dim,
         norm_obs=True,
         norm_reward=settings.norm_reward,
         clip_obs=settings.clip_obs,
-        gamma=settings.gamma,
+        gamma=kwargs.get("gamma", 0.99),
     )
-    return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **settings.ppo_kwargs())
+    learner = settings.learner
+    return learner.load()(learner.policy, venv, seed=seed, device="cpu", verbose=0, **kwargs)

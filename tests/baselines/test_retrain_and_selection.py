@@ -9,7 +9,7 @@ import pytest
 import codesign
 from baselines import cli, retrain, run_baseline
 from baselines.executors import SerialExecutor
-from baselines.sweep import ppo_reevaluation
+from baselines.sweep import reevaluate_trial
 from codesign.evaluation import FINAL_SEEDS, SELECTION_SEEDS
 from codesign.rundir import FINAL_KEYS, RunDir, RunDirError
 from tests.codesign import toy
@@ -83,7 +83,7 @@ def test_a_search_reports_its_chosen_trial_re_evaluated_on_fresh_seeds(tmp_path)
 
     def reevaluation(spec):  # in this process (a serial executor), so a closure will do
         start = len(toy.RESET_SEEDS)
-        scores = ppo_reevaluation(spec)
+        scores = reevaluate_trial(spec)
         seen["seeds"] = toy.RESET_SEEDS[start:]
         seen["scores"] = scores
         return scores
@@ -122,7 +122,7 @@ def test_a_search_reports_its_chosen_trial_re_evaluated_on_fresh_seeds(tmp_path)
     assert sweep.trial("t000").config()["env_kwargs"] == {"bonus": 1.0}
     # Deterministic: the re-evaluation, done again, gives the same numbers; a rerun of the
     # finished sweep reuses it instead of evaluating again.
-    again = ppo_reevaluation(
+    again = reevaluate_trial(
         {
             "trial_dir": sweep.trial(best["trial"]).path,
             "seed": best["seed"] + 2,

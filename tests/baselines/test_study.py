@@ -216,7 +216,7 @@ budget = 3
         ("seeds = [0]\n", "seeds = []\n", 14, ["methods.random.seeds = [] must list seeds"]),
         ("100_000", "0", 2, ["timesteps = 0 must be a positive whole number"]),
         ("100_000", "1000", 2, ["timesteps for methods.codesign", "too small"]),
-        ("budget = 3", "budget = 3\ntrial_fraction = 0.001", 16, ["less than one PPO rollout"]),
+        ("budget = 3", "budget = 3\ntrial_fraction = 0.001", 16, ["less than one rollout"]),
         ("budget = 3", "budget = 0.05", 15, ["less than one trial", "raise budget"]),
         ("budget = 3", "budget = 'lots'", 15, ["budget = 'lots' must be a positive number"]),
         ("n_envs = 2", "n_envs = 2\nn_evns = 4", 6, ["overrides.n_evns", "unknown setting"]),
