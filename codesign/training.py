@@ -353,7 +353,9 @@ def _learn(
     except KeyboardInterrupt:
         # Ctrl-C: keep what was learnt. The policy and the distribution are those of the start
         # of the interrupted rollout, whose steps are dropped with it; counting from there, a
-        # resumed run ends on the same total as an uninterrupted one.
+        # resumed run ends on the same total as an uninterrupted one. (An off-policy learner's
+        # replay buffer keeps the transitions of the interrupted rollout, one env step per env
+        # at the Zoo's settings: valid experience.)
         model.num_timesteps = checkpointer.iteration_start
         save(checkpointer.state)
         raise

@@ -60,8 +60,12 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
     assert type(model).__name__ == LEARNERS[algo].class_name
     # The design part of the observation stays raw for every learner.
     assert isinstance(venv, DesignVecNormalize) and venv.design_dim == SPACE.dim
-    if off_policy:  # the buffer came back with the transitions seen until the checkpoint
-        assert model.replay_buffer.size() * model.n_envs == saved
+    if off_policy:
+        # The buffer came back with every transition until the checkpoint, and those of the
+        # interrupted rollout (less than one rollout of train_freq steps per env: kept, they
+        # are valid experience).
+        extra = model.replay_buffer.size() * model.n_envs - saved
+        assert 0 <= extra < TOY["n_envs"] * TINY[algo]["train_freq"]
     venv.close()
 
     result = codesign.train(ENV_ID, total, out=out, resume=True)
