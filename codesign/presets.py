@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import inspect
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -120,14 +121,16 @@ LEARNERS: dict[str, Learner] = {
         Learner(
             "td3", "stable_baselines3", "TD3", on_policy=False,
             settings={"learning_starts": 10_000, "action_noise_std": 0.1},
-            source="td3.yml's MuJoCo settings (learning_starts 10000, Gaussian action noise "
-            "0.1); TD3's own defaults otherwise",
+            source="td3.yml HalfCheetah-v2, its MuJoCo entry: learning_starts 10000 and "
+            "Gaussian action noise 0.1 (not its TimeFeatureWrapper, batch of 100 and 1000-step "
+            "train_freq); TD3's own defaults otherwise",
         ),
         Learner(
             "tqc", "sb3_contrib", "TQC", on_policy=False,
             settings={"learning_starts": 10_000, "top_quantiles_to_drop_per_net": 5},
-            source="tqc.yml's MuJoCo settings (SAC's: learning_starts 10000) with the Hopper "
-            "value of top_quantiles_to_drop_per_net (5, as the TQC paper's Hopper)",
+            source="the Zoo's MuJoCo setting of SAC, which TQC extends (learning_starts "
+            "10000; the tqc.yml read lists PyBullet envs only), and top_quantiles_to_drop_per_net "
+            "5, tqc.yml HopperBulletEnv-v0's and the TQC paper's Hopper value",
         ),
         Learner(
             "crossq", "sb3_contrib", "CrossQ", on_policy=False,
@@ -360,6 +363,13 @@ class Preset:
             raise ValueError(
                 f"algo_kwargs={self.algo_kwargs!r} must be a mapping such as "
                 '{"learning_starts": 1000}'
+            )
+        accepted = set(inspect.signature(learner.load()).parameters) - {"policy", "env"}
+        unknown = sorted(set(self.algo_kwargs) - accepted - {"action_noise_std"})
+        if unknown:
+            raise ValueError(
+                f"algo_kwargs {unknown} are not keywords of {learner.class_name} "
+                f"(algo={self.algo!r}); valid: {sorted(accepted)}"
             )
         if self.design_per_rollout and not learner.on_policy:
             raise ValueError(

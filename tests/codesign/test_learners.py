@@ -104,6 +104,8 @@ def test_a_bad_learner_or_a_setting_it_does_not_take_is_refused(capsys):
         resolve_settings("default", algo="dqn")
     with pytest.raises(ValueError, match=r"\['learning_rate'\] are PPO's settings .*--algo-kwargs"):
         resolve_settings("default", algo="sac", learning_rate=1e-3)
+    with pytest.raises(ValueError, match=r"algo_kwargs \['learnin_starts'\] are not keywords"):
+        resolve_settings("default", algo="sac", algo_kwargs={"learnin_starts": 10})
     with pytest.raises(ValueError, match="design_per_rollout .* sac is off-policy"):
         resolve_settings("paper", algo="sac")
     args = ["train", "MorphHopper-v0", "--timesteps", "1e4", "--out", "x", "--algo", "dqn"]
