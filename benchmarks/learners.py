@@ -117,7 +117,7 @@ def main() -> None:
             p_mwu = "-" if c.mwu_p is None else f"{c.mwu_p:.2f}"
         print(
             f"| {algo} | {', '.join(f'{v:.0f}' for v in x)} | {mean:.0f} | {ratio:.2f}x "
-            f"| {p_welch} | {p_mwu} | {speed(algo):.0f} | {speed(algo) / speed(ANCHOR):.2f}x |"
+            f"| {p_welch} | {p_mwu} | {speed(algo):.0f} | {speed(algo) / speed(ANCHOR):.3g}x |"
         )
 
 
