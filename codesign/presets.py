@@ -139,7 +139,8 @@ LEARNERS: dict[str, Learner] = {
                 "policy_delay": 3,
                 "policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}},
             },
-            source="crossq.yml Hopper-v4 (critics of 2048 x 2048: slow on a CPU; "
+            source="crossq.yml Hopper-v4 (critics of 2 x 2048: 15x TQC's time per gradient "
+            "step on a CPU, see docs/reference.md; "
             'algo_kwargs \'{"policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [256, 256]}}}\' '
             "is a lighter choice)",
         ),
