@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from codesign.distribution import AdamConfig
+from codesign.distribution import INIT_STD, AdamConfig
 from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_EPISODES, STOCHASTIC_EVAL_EPISODES
 
 
@@ -258,6 +258,8 @@ class Preset:
         norm_reward: Normalize rewards (the paper did not).
         n_components: Mixture components at the start.
         init: Initial means: ``"uniform"`` in [-0.8, 0.8] or ``"default"`` (the default design).
+        init_std: Initial standard deviation of every component and dimension, normalized units
+            (the paper's 0.577: one component spans the bounds).
         design_optim: Adam for the design distribution.
         schedule: Budget fractions of the phases.
         design_batch: Finished episodes per design update (they accumulate across rollouts);
@@ -303,6 +305,7 @@ class Preset:
     norm_reward: bool = False
     n_components: int = 8
     init: str = "uniform"
+    init_std: float = INIT_STD
     design_optim: AdamConfig = field(default_factory=AdamConfig)
     schedule: Schedule = field(default_factory=Schedule)
     design_batch: int = 1
@@ -384,6 +387,8 @@ class Preset:
             )
         if self.init not in ("uniform", "default"):
             raise ValueError(f"init={self.init!r} must be 'uniform' or 'default'")
+        if not self.init_std > 0:
+            raise ValueError(f"init_std={self.init_std} must be positive (0.577 spans the bounds)")
         lr, travel = self.design_optim.lr, self.design_optim.travel
         if lr is not None and lr <= 0:
             raise ValueError(f"design_optim.lr={lr} must be positive (or None: the rule)")
@@ -553,8 +558,10 @@ PRESETS: dict[str, Preset] = {
     ),
     "default": Preset(
         name="default",
-        # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr).
-        design_optim=AdamConfig(lr=None),
+        # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr), with half a
+        # component's width per interval: at 1M steps a full width let single intervals carry
+        # Hopper components to the foot's bound (arm (d) against (e) in the README).
+        design_optim=AdamConfig(lr=None, travel=0.5),
         # Every component starts at the default design (the reference's option; it beat
         # uniform means in the mean in a 1M-step pilot, see the README).
         init="default",

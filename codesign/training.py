@@ -226,7 +226,9 @@ def _build(setup: _Setup, command: list[str] | None) -> tuple[BaseAlgorithm, CoD
     """
     s, run = setup.settings, setup.run
     rng = np.random.default_rng(setup.seed)
-    distribution = DesignDistribution(setup.space.dim, s.n_components, rng=rng, init=s.init)
+    distribution = DesignDistribution(
+        setup.space.dim, s.n_components, rng=rng, init=s.init, init_std=s.init_std
+    )
     codesign = CoDesignCallback(
         distribution,
         setup.space,
