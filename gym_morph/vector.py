@@ -5,9 +5,13 @@
 
 - one Morph env per slot, with its own ``MjModel`` and ``MjData``, its own design (switched in
   place by the env's :class:`~gym_morph.build.DesignWriter`), design sampler and generators;
-- per step, the physics of every env (``mj_step`` with the frame skip, then
-  ``mj_rnePostConstraint``, as Gymnasium's ``MujocoEnv.do_simulation``) on a pool of threads:
-  MuJoCo releases the GIL while it steps, so the threads run in parallel;
+- per step, the physics of every env in one native call: ``mujoco.batch`` (one ``MjData`` per
+  env, each on its env's ``MjModel``, stepped with the frame skip on native threads without the
+  GIL) for the robots whose step reads only the simulation's state (the Hopper and the Walker);
+  for the Ant, whose step reads ``cfrc_ext`` (computed by ``mj_rnePostConstraint``, which the
+  batch does not run), ``mj_step`` and ``mj_rnePostConstraint`` on each env's own ``MjData``,
+  as Gymnasium's ``MujocoEnv.do_simulation``, on a pool of threads (MuJoCo releases the GIL
+  while it steps);
 - the robot's step (observation, reward terms, health, termination, instability) for the whole
   batch in numpy, by the robot module's :class:`~gym_morph.envs.base.BatchStep`, the batched
   twin of the env's ``step``; truncation after the registration's episode length;
@@ -17,16 +21,13 @@ With the same seeds, designs and actions it gives what ``DummyVecEnv([Monitor(gy
 ...])`` (or Gymnasium's ``SyncVectorEnv``) gives, bit for bit; ``tests/gym_morph/test_vector.py``
 checks every id over thousands of steps with resets and a new design every episode.
 
-Why threads calling ``mj_step`` rather than ``mujoco.rollout`` or ``mujoco.batch``:
-``rollout`` restarts every call from the physics state without the solver's warm start and
-keeps no ``MjData`` per env, so its trajectories leave the env's: after 500 steps of 8 random
-bodies, qpos differed by 2e-10 (Hopper), 3e-6 (Walker) and 2.7 (Ant) in
-``benchmarks/vec_throughput.py``. ``mujoco.batch`` is exact, but it holds the states in rows of
-its own: the Ant's contact forces (``mj_rnePostConstraint``, which ``mj_step`` does not
-compute), rendering and the envs' own resets would need a full ``MjData`` copy per env and
-step. Threads step each env's own ``MjData``, exact by construction. For the physics alone
-the benchmark has measured no engine clearly faster than the others so far, on a machine whose
-cores were busy with other runs (README, "Batched vector env"; a quiet machine is the test).
+Why not ``mujoco.rollout``: it restarts every call from the physics state without the solver's
+warm start and keeps no ``MjData`` per env, so its trajectories leave the env's (after 500 steps
+of 8 random bodies, qpos differed by 2e-10 for the Hopper, 3e-6 for the Walker and 2.7 for the
+Ant, ``benchmarks/vec_throughput.py``). ``mujoco.batch`` holds each simulation as its
+integration state (warm start included) and is exact; its envs' own ``MjData`` are brought up
+to date only when an env is handed out (rendering, ``get_attr``, ``env_method``), and what is
+written to them there is where the next step starts, as on DummyVecEnv.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ import numpy as np
 from gymnasium.envs.registration import load_env_creator
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from mujoco import batch as mj_batch
 from numpy.typing import NDArray
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import (
@@ -103,6 +105,7 @@ class _ThreadedPhysics:
         targets = [[self.arrays[name][i] for name in self.arrays] for i in range(n)]
         self._copies = [list(zip(targets[i], sources[i])) for i in range(n)]
         self._all = list(range(n))
+        self._lent: set[int] = set()
         self.n_threads = n_threads
         self._pool = (
             ThreadPoolExecutor(n_threads - 1, thread_name_prefix="MorphVecEnv")
@@ -146,11 +149,123 @@ class _ThreadedPhysics:
             for target, source in copies[i]:
                 target[...] = source
 
+    def reclaim(self) -> None:
+        """Before a step: the fields of an env handed out since the last one are gathered
+        again, since its state may have been written (``set_state``, a write to its data)."""
+        if self._lent:
+            for i in sorted(self._lent):
+                self.gather(i)
+            self._lent.clear()
+
+    def sync(self, i: int) -> None:
+        """Env ``i``'s own ``MjData`` is the one stepped, always current; it is handed out."""
+        self._lent.add(i)
+
     def close(self) -> None:
         """Stop the threads, waiting for them to end."""
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
+
+
+# The MjData fields that a ``mujoco.batch`` state row holds: a step that reads only these can run
+# on the batch (its bound views of them are live, and a reset writes them with the row).
+_STATE_FIELDS = frozenset(("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time"))
+_INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
+# MuJoCo's counters of bad qpos, qvel and qacc warnings, as the envs watch them.
+_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+
+
+class _BatchedPhysics:
+    """Steps the envs' simulations in one native call per step: ``mujoco.batch``.
+
+    A persistent :class:`mujoco.batch.Batch` keeps one ``MjData`` per env, runs each env on its
+    own ``MjModel`` (``set_models``: a design written in place is the batch's at once), and
+    holds each simulation as its ``mjSTATE_INTEGRATION`` row (positions, velocities, controls,
+    the solver's warm start), which makes it bit-identical to ``mj_step`` on each env's own
+    ``MjData``. A step writes the controls into the rows and calls ``Batch.step`` with the frame
+    skip, on ``n_threads`` native threads without the GIL. :attr:`arrays` are the batch's live
+    views of the rows (the robot's step reads only row fields) and of its warning counters.
+
+    The envs' own ``MjData`` fall behind while the batch steps: :meth:`sync` copies a
+    simulation's whole ``MjData`` back (and runs ``mj_rnePostConstraint``, as
+    ``MujocoEnv.do_simulation`` does) before the env is handed out (rendering, ``get_attr``,
+    ``env_method``), and the next step starts from the env's ``MjData``, so that a state
+    written to it there (``set_state``, a write to ``data.qvel``) is the simulation's, as on
+    DummyVecEnv. :meth:`gather` writes an env's state into its row after the env's own reset.
+    ``mj_rnePostConstraint`` is not run per step: no row field depends on it.
+    """
+
+    def __init__(self, envs: Sequence[MorphMujocoEnv], fields: Iterable[str], n_threads: int):
+        self._envs = list(envs)
+        self._models = [env.model for env in self._envs]
+        self._frame_skip = self._envs[0].frame_skip
+        n = len(self._envs)
+        self._batch = mj_batch.Batch(self._models[0], n, nthread=n_threads, persistent=True)
+        self._batch.set_models(self._models)
+        self._state = self._batch.state
+        self._ctrl = self._batch.bind("ctrl")
+        # (n, warnings, 2): each simulation's MjData.warning (lastinfo, number), writable.
+        self._warning = self._batch.warning
+        self.arrays: dict[str, NDArray] = {name: self._batch.bind(name) for name in fields}
+        self.arrays["warnings"] = self._warning[:, _WARNINGS, 1]
+        self._stale = np.zeros(n, np.bool_)
+        self._lent = np.zeros(n, np.bool_)
+        self._models_edited = False
+        self.n_threads = n_threads
+        for i in range(n):
+            self.gather(i)
+
+    def gather(self, i: int) -> None:
+        """Write env ``i``'s state into its row (after its reset, which may switch design)."""
+        env = self._envs[i]
+        mujoco.mj_getState(env.model, env.data, self._state[i], _INTEGRATION)
+        # MuJoCo's reset zeroes the counters; the row does not hold them.
+        self._warning[i, :, 0] = env.data.warning.lastinfo
+        self._warning[i, :, 1] = env.data.warning.number
+        self._stale[i] = False
+        # The batch reads the models in place, but asks to be given them again after an edit.
+        self._models_edited = True
+
+    def step(self, actions: NDArray, ids: Sequence[int] | None = None) -> None:
+        """Step envs ``ids`` (all by default) by one env step each, with ``actions[i]``."""
+        if self._models_edited:
+            self._batch.set_models(self._models)
+            self._models_edited = False
+        if ids is None:
+            self._ctrl[...] = actions
+            self._batch.step(nstep=self._frame_skip)
+            self._stale[...] = True
+        else:
+            rows = np.asarray(ids, dtype=np.int64)
+            self._ctrl[rows] = actions[rows]
+            self._batch.step(rows, nstep=self._frame_skip)
+            self._stale[rows] = True
+
+    def reclaim(self) -> None:
+        """Before a step: an env handed out since the last one may have had its state written
+        (``set_state``, a write to its data); its row takes its ``MjData`` again (the row
+        itself, if untouched)."""
+        if self._lent.any():
+            for i in np.flatnonzero(self._lent).tolist():
+                self.gather(i)
+            self._lent[...] = False
+
+    def sync(self, i: int) -> None:
+        """Bring env ``i``'s own ``MjData`` up to its simulation's (whole, derived fields too),
+        before it is handed out; the next step starts from that ``MjData`` (with any change made
+        to it in the meantime)."""
+        self._lent[i] = True
+        if self._stale[i]:
+            env = self._envs[i]
+            self._batch.get_data(i, env.data)
+            mujoco.mj_rnePostConstraint(env.model, env.data)
+            self._stale[i] = False
+
+    def close(self) -> None:
+        """Free the batch and stop its threads (its views keep it alive: they go too)."""
+        self._batch = self._state = self._ctrl = self._warning = None
+        self.arrays = {}
 
 
 def _env_class(env_id: str) -> tuple[type[MorphMujocoEnv], gym.envs.registration.EnvSpec]:
@@ -229,9 +344,13 @@ class _Batch:
         kwargs = {**spec.kwargs, **env_kwargs}
         self.envs: list[MorphMujocoEnv] = [env_class(**kwargs) for _ in range(self.n)]
         self.step_twin: BatchStep = env_class.batch_step(self.envs)
-        self.physics = _ThreadedPhysics(
-            self.envs, self.step_twin.fields, min(int(n_threads), self.n)
+        # The batch when the robot's step reads only state-row fields (the Hopper and the
+        # Walker); threads over the envs' own MjData otherwise (the Ant reads cfrc_ext, which
+        # only mj_rnePostConstraint computes, and xpos).
+        engine = (
+            _BatchedPhysics if set(self.step_twin.fields) <= _STATE_FIELDS else _ThreadedPhysics
         )
+        self.physics = engine(self.envs, self.step_twin.fields, min(int(n_threads), self.n))
         self.elapsed = np.zeros(self.n, np.int64)
         self.render_mode = self.envs[0].render_mode
         self.closed = False
@@ -239,6 +358,15 @@ class _Batch:
     @property
     def design_space(self) -> DesignSpace:
         return self.envs[0].design_space
+
+    def synced(self, ids: Iterable[int] | None = None) -> list[MorphMujocoEnv]:
+        """Envs ``ids`` (all by default), their own ``MjData`` brought up to date first."""
+        ids = range(self.n) if ids is None else ids
+        out = []
+        for i in ids:
+            self.physics.sync(i)
+            out.append(self.envs[i])
+        return out
 
     def reset(
         self, i: int, seed: int | None = None, options: dict[str, Any] | None = None
@@ -267,6 +395,7 @@ class _Batch:
                 f"actions of shape {actions.shape}; expected "
                 f"{(self.n, *self.envs[0].action_space.shape)}, one action per env"
             )
+        self.physics.reclaim()
         g = self.physics.arrays
         before = self.step_twin.before(g)
         warnings_before = g["warnings"].copy()
@@ -279,8 +408,8 @@ class _Batch:
             self.elapsed[np.asarray(ids, dtype=np.int64)] += 1
         truncated = self.elapsed >= self.max_episode_steps
         if self.render_mode == "human":
-            for i in range(self.n) if ids is None else ids:
-                self.envs[i].render()
+            for env in self.synced(ids):
+                env.render()
         return obs, reward, terminated, truncated, columns, unstable
 
     def infos(
@@ -370,8 +499,9 @@ class MorphVecEnv(VecEnv):
 
     @property
     def envs(self) -> list[MorphMujocoEnv]:
-        """The envs (unwrapped Morph envs, whose physics this vector env steps)."""
-        return list(self._batch.envs)
+        """The envs (unwrapped Morph envs, whose physics this vector env steps), their
+        ``MjData`` current; a list kept across steps is not brought up to date: ask again."""
+        return self._batch.synced()
 
     def reset(self) -> VecEnvObs:
         for i in range(self.num_envs):
@@ -427,19 +557,20 @@ class MorphVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None for _ in range(self.num_envs)]
-        return [env.render() for env in self._batch.envs]
+        return [env.render() for env in self._batch.synced()]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self._batch.envs[i], attr_name) for i in self._get_indices(indices)]
+        envs = self._batch.synced(self._get_indices(indices))
+        return [getattr(env, attr_name) for env in envs]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for i in self._get_indices(indices):
-            setattr(self._batch.envs[i], attr_name, value)
+        for env in self._batch.synced(self._get_indices(indices)):
+            setattr(env, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
     ) -> list[Any]:
-        targets = [self._batch.envs[i] for i in self._get_indices(indices)]
+        targets = self._batch.synced(self._get_indices(indices))
         return [getattr(env, method_name)(*method_args, **method_kwargs) for env in targets]
 
     def env_is_wrapped(
@@ -497,8 +628,8 @@ class MorphVectorEnv(VectorEnv):
 
     @property
     def envs(self) -> list[MorphMujocoEnv]:
-        """The envs (unwrapped Morph envs)."""
-        return list(self._batch.envs)
+        """The envs (unwrapped Morph envs), their ``MjData`` current (ask again after a step)."""
+        return self._batch.synced()
 
     @property
     def design_space(self) -> DesignSpace:
@@ -579,19 +710,19 @@ class MorphVectorEnv(VectorEnv):
 
     def render(self) -> tuple[Any, ...]:
         """Each env's frame (its ``render()``)."""
-        return tuple(env.render() for env in self._batch.envs)
+        return tuple(env.render() for env in self._batch.synced())
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call method ``name`` of every env (or get the attribute, if not callable)."""
         out = []
-        for env in self._batch.envs:
+        for env in self._batch.synced():
             value = getattr(env, name)
             out.append(value(*args, **kwargs) if callable(value) else value)
         return tuple(out)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Attribute ``name`` of every env."""
-        return tuple(getattr(env, name) for env in self._batch.envs)
+        return tuple(getattr(env, name) for env in self._batch.synced())
 
     def set_attr(self, name: str, values: Any) -> None:
         """Set attribute ``name`` of the envs: one value for all, or a list with one per env."""
@@ -599,7 +730,7 @@ class MorphVectorEnv(VectorEnv):
             values = [values] * self.num_envs
         if len(values) != self.num_envs:
             raise ValueError(f"{len(values)} values for {self.num_envs} envs")
-        for env, value in zip(self._batch.envs, values):
+        for env, value in zip(self._batch.synced(), values):
             setattr(env, name, value)
 
     def close_extras(self, **kwargs: Any) -> None:

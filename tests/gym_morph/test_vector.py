@@ -1,5 +1,6 @@
 """The batched vector envs: exactly DummyVecEnv over Monitor(gym.make), and SyncVectorEnv."""
 
+import os
 import threading
 
 import gymnasium as gym
@@ -140,6 +141,42 @@ def test_constructor_seed_and_sb3_api():
         MorphVecEnv("MorphWalker-v0", 2).step(np.zeros((2, 6), np.float32))
 
 
+@pytest.mark.parametrize(
+    "env_id, engine",
+    [
+        ("MorphHopper-v0", "_BatchedPhysics"),
+        ("MorphWalker-Incline-v0", "_BatchedPhysics"),
+        ("MorphAnt-v0", "_ThreadedPhysics"),  # its step reads cfrc_ext: not a state-row field
+    ],
+)
+def test_envs_handed_out_hold_their_simulation_and_writes_to_them_count(env_id, engine):
+    kwargs = {"render_mode": "rgb_array", "width": 64, "height": 48}
+    ref = reference(env_id, 2, **kwargs)
+    new = MorphVecEnv(env_id, 2, n_threads=2, **kwargs)
+    assert type(new._batch.physics).__name__ == engine
+    for venv in (ref, new):
+        venv.seed(4)
+        venv.reset()
+    rng = np.random.default_rng(4)
+    for _ in range(15):
+        actions = rng.uniform(-1, 1, (2, *ref.action_space.shape)).astype(np.float32)
+        assert_same(ref.step(actions), new.step(actions))
+    # The whole MjData, derived fields too (cfrc_ext: mj_rnePostConstraint, as do_simulation).
+    for a, b in zip(ref.get_attr("data"), new.get_attr("data")):
+        for name in ("time", "qpos", "qvel", "qacc", "qacc_warmstart", "xpos", "cfrc_ext"):
+            assert_same(getattr(a, name), getattr(b, name), name)
+    assert_same(ref.get_images(), new.get_images(), "frames")
+    # A state written to an env handed out is where its next step starts, as on DummyVecEnv.
+    qpos, qvel = ref.get_attr("init_qpos", [1])[0], ref.get_attr("init_qvel", [1])[0] + 0.3
+    for venv in (ref, new):
+        venv.env_method("set_state", qpos, qvel, indices=[1])
+        venv.get_attr("data", [0])[0].qvel[:2] += 0.5
+    for _ in range(5):
+        actions = rng.uniform(-1, 1, (2, *ref.action_space.shape)).astype(np.float32)
+        assert_same(ref.step(actions), new.step(actions))
+    new.close()
+
+
 @pytest.mark.usefixtures("mujoco_log_in_tmp")
 def test_a_diverging_simulation_ends_its_own_episode_only():
     runs = []
@@ -211,6 +248,20 @@ def test_close_releases_the_threads():
     venv.close()  # again: nothing to do
     with pytest.raises(RuntimeError, match="closed"):
         venv.step(np.zeros((4, 8), np.float32))
+
+
+def native_threads():
+    return len(os.listdir("/proc/self/task"))
+
+
+def test_close_releases_the_batchs_native_threads():
+    before = native_threads()
+    venv = MorphVecEnv("MorphWalker-v0", 4, n_threads=3)  # the Walker runs on mujoco.batch
+    venv.reset()
+    venv.step(np.zeros((4, 6), np.float32))
+    assert native_threads() >= before + 2  # the caller and two more
+    venv.close()
+    assert native_threads() == before
 
 
 @pytest.mark.parametrize(
