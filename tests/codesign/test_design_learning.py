@@ -147,3 +147,17 @@ def test_the_reference_batches_hold_one_design_per_env_per_rollout(tmp_path):
     assert updates and all(h["batch"] <= BATCH["n_envs"] for h in updates)
     assert max(h["batch"] for h in updates) == BATCH["n_envs"]
     assert result.timesteps_train == T
+
+
+def test_the_mixtures_initial_width_is_a_setting(tmp_path):
+    class First(Spy):
+        def _on_training_start(self):
+            self.stds = self.cd.distribution.stds.copy()
+
+    spies = []
+    codesign.train(
+        ENV_ID, 2048, seed=0, out=str(tmp_path / "run"), init_std=0.2,
+        callbacks=lambda cd: spies.append(First(cd)) or spies, **SIZE,
+    )  # fmt: skip
+    np.testing.assert_allclose(spies[0].stds, 0.2, rtol=1e-12)
+    assert RunDir(tmp_path / "run").config()["preset"]["init_std"] == 0.2

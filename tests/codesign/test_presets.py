@@ -63,6 +63,7 @@ def test_presets_validate_and_the_paper_preset_has_the_reference_values():
         ({"batch_size": 4096}, ["larger than a rollout"]),
         ({"ent_coef": -0.1}, ["ent_coef"]),
         ({"init": "zeros"}, ["init"]),
+        ({"init_std": 0.0}, ["init_std=0.0", "0.577"]),
     ],
 )
 def test_bad_settings_are_refused(changes, words):
