@@ -8,13 +8,18 @@ ratios:
   uniform random design every episode: DummyVecEnv over Monitor(gym.make(id)), MorphVecEnv on
   one thread, and MorphVecEnv on ``--threads`` threads (default: one per CPU);
 - ``engines``: the physics alone (``mj_step`` with the frame skip for 8 bodies of random designs):
-  a plain loop, MorphVecEnv's thread pool, ``mujoco.rollout`` (a persistent ``Rollout``) and
-  ``mujoco.batch`` (a persistent ``Batch`` on the envs' models), with each one's largest
-  deviation in qpos from the plain loop after the measured steps: the engines that MorphVecEnv
-  could have used, and why it uses the one it does;
+  a plain loop and the thread pool (both with ``mj_rnePostConstraint`` after each step, as
+  Gymnasium's ``do_simulation``; the pool is MorphVecEnv's engine for the Ant),
+  ``mujoco.rollout`` (a persistent ``Rollout``) and ``mujoco.batch`` (a persistent ``Batch`` on
+  the envs' models, MorphVecEnv's engine for the Hopper and the Walker, which need no
+  ``mj_rnePostConstraint``), with each one's largest deviation in qpos from the plain loop
+  after the measured steps: the engines that MorphVecEnv could use, and why it uses the ones it
+  does;
 - ``training``: co-design training steps per second (the co-design callback with a design update
   per ``design_batch`` episodes, pruning, histograms and evaluation off) of PPO at a preset
-  (``default``) on DummyVecEnv against the batched env, in alternating chunks.
+  (``default``) on DummyVecEnv against the batched env, in alternating chunks; and where a
+  training step's time goes: inside the vector env's ``step_wait``, inside ``mujoco.batch``'s
+  physics call, and the rest (the policy, the rollout buffer, PPO's update).
 
 Usage::
 
@@ -46,7 +51,7 @@ from codesign.envs import TORCH_THREADS, check_design_env, make_env, make_vec_en
 from codesign.presets import Schedule, get_preset
 from codesign.training import build_model
 from gym_morph import UniformDesignSampler
-from gym_morph.vector import MorphVecEnv, _ThreadedPhysics, default_threads
+from gym_morph.vector import MorphVecEnv, _BatchedPhysics, _ThreadedPhysics, default_threads
 
 ROBOTS = ("Hopper", "Walker", "Ant")
 
@@ -220,20 +225,44 @@ def bench_training(
         f"batch, {threads} threads": MorphVecEnv(env_id, preset.n_envs, n_threads=threads),
     }
     runs = {name: codesign_model(env_id, v, preset, total, seed) for name, v in venvs.items()}
+    # Where a training step's time goes: inside the vector env's step_wait, and inside the
+    # batch's native physics call (timers on the instances, read per chunk).
+    spent = {name: {"env": 0.0, "physics": 0.0} for name in venvs}
+    for name, venv in venvs.items():
+        venv.step_wait = _timed(venv.step_wait, spent[name], "env")
+        physics = getattr(venv, "_batch", None) and venv._batch.physics
+        if isinstance(physics, _BatchedPhysics):
+            physics._batch.step = _timed(physics._batch.step, spent[name], "physics")
     for model, callback in runs.values():  # one untimed chunk each: torch and env warm-up
         model.learn(chunk, callback=callback, reset_num_timesteps=False)
+    split: dict[str, dict[str, list[float]]] = {name: {} for name in venvs}
 
     def run(name: str, rep: int) -> float:
         model, callback = runs[name]
+        spent[name].update(env=0.0, physics=0.0)
         before, t = model.num_timesteps, time.perf_counter()
         model.learn(chunk, callback=callback, reset_num_timesteps=False)
-        return (model.num_timesteps - before) / (time.perf_counter() - t)
+        elapsed, steps = time.perf_counter() - t, model.num_timesteps - before
+        for key, seconds in (("step", elapsed), *spent[name].items()):
+            split[name].setdefault(key, []).append(1e6 * seconds / steps)
+        return steps / elapsed
 
     rates = interleaved({name: partial(run, name) for name in runs}, repeats)
     updates = runs["dummy"][1].design_updates
     for model, _ in runs.values():
         model.get_env().close()
-    return rates, preset, updates
+    return rates, preset, updates, split
+
+
+def _timed(function: Callable, into: dict[str, float], key: str) -> Callable:
+    def timed(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            into[key] += time.perf_counter() - t
+
+    return timed
 
 
 def main() -> None:
@@ -289,7 +318,7 @@ def main() -> None:
                 f"{dev['batch']:.1e} |"
             )
     if "training" in args.parts:
-        r, preset, updates = bench_training(
+        r, preset, updates, split = bench_training(
             args.env, args.preset, threads, args.chunk, args.train_repeats, args.seed
         )
         many = f"batch, {threads} threads"
@@ -307,6 +336,14 @@ def main() -> None:
             f"{median_ratio(r, 'batch, 1 thread', 'dummy'):.3f} | "
             f"{median_ratio(r, many, 'dummy'):.3f} |"
         )
+        print("\nwhere a training step's time goes, us per step (medians over the chunks)")
+        print("| vector env | whole step | in the vector env's step_wait | of it, mujoco.batch's "
+              "physics | the rest of the step |")  # fmt: skip
+        print("|---|---|---|---|---|")
+        for name, parts in split.items():
+            step, env = statistics.median(parts["step"]), statistics.median(parts["env"])
+            physics = statistics.median(parts["physics"])
+            print(f"| {name} | {step:.0f} | {env:.0f} | {physics:.0f} | {step - env:.0f} |")
 
 
 if __name__ == "__main__":
