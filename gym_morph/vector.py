@@ -56,7 +56,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from gym_morph.design import DesignSpace
-from gym_morph.envs.base import BatchStep, MorphMujocoEnv
+from gym_morph.envs.base import INSTABILITY_WARNINGS, BatchStep, MorphMujocoEnv
 from gym_morph.registration import ENV_IDS
 
 __all__ = ["MorphVecEnv", "MorphVectorEnv", "batchable", "default_threads"]
@@ -172,8 +172,6 @@ class _ThreadedPhysics:
 # on the batch (its bound views of them are live, and a reset writes them with the row).
 _STATE_FIELDS = frozenset(("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time"))
 _INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
-# MuJoCo's counters of bad qpos, qvel and qacc warnings, as the envs watch them.
-_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
 
 
 class _BatchedPhysics:
@@ -208,7 +206,7 @@ class _BatchedPhysics:
         # (n, warnings, 2): each simulation's MjData.warning (lastinfo, number), writable.
         self._warning = self._batch.warning
         self.arrays: dict[str, NDArray] = {name: self._batch.bind(name) for name in fields}
-        self.arrays["warnings"] = self._warning[:, _WARNINGS, 1]
+        self.arrays["warnings"] = self._warning[:, INSTABILITY_WARNINGS, 1]
         self._stale = np.zeros(n, np.bool_)
         self._lent = np.zeros(n, np.bool_)
         self._models_edited = False

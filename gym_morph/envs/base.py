@@ -26,6 +26,12 @@ from gym_morph.design import DesignLike, DesignSpace
 from gym_morph.envs.design_api import DesignAPI
 from gym_morph.robots import Robot, get_robot
 
+# MuJoCo's warnings of a bad qpos, qvel or qacc (it resets the simulation on each): the counters
+# an env watches to tell a blown-up step (the batched vector envs watch the same ones).
+INSTABILITY_WARNINGS = slice(
+    int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1
+)
+
 
 class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
@@ -76,9 +82,7 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         }
         self._writer = DesignWriter(self.model, self.robot)
         # A live view of MuJoCo's counters of bad qpos, qvel and qacc warnings (consecutive).
-        self._instability_counts = self.data.warning.number[
-            int(mujoco.mjtWarning.mjWARN_BADQPOS) : int(mujoco.mjtWarning.mjWARN_BADQACC) + 1
-        ]
+        self._instability_counts = self.data.warning.number[INSTABILITY_WARNINGS]
         self._set_design_constants(self._design)
         limited = [
             j
