@@ -13,8 +13,10 @@ script measures for each run:
   drawn from the initial one, both under the run's final policy (deterministic actions, the same
   reset seeds), so that the difference is the designs' alone.
 
-Real must beat the null clearly; it prints both with their spread over seeds and a one-sided
-Welch t-test. It also trains the toy env of the tests (known optimum) at the default preset for
+Real must beat the null clearly; it prints both with their spread over seeds, in how many seeds
+real beats null, and one-sided tests: Welch's t, Mann-Whitney U, and Wilcoxon's signed rank
+(the two arms of a seed are paired: the same initial policy, env seeds and designs until the
+first update). It also trains the toy env of the tests (known optimum) at the default preset for
 ``--toy-timesteps`` and prints the distance of the final design to the optimum.
 
 Runs go to ``--out`` and are reused when the script is run again (it resumes a killed study).
@@ -162,12 +164,22 @@ def main() -> None:
         gain = [r["gain"] for r in rows[arm]]
         print(f"| {arm} | {_spread(travel)} | {_spread(gain)} |")
     for key in ("travel", "gain"):
-        real = [r[key] for r in rows["real"]]
-        null = [r[key] for r in rows["null"]]
-        test = stats.ttest_ind(real, null, equal_var=False, alternative="greater")
-        print(
-            f"{key}: real > null, one-sided Welch t = {test.statistic:.2f}, p = {test.pvalue:.3f}"
-        )
+        real = np.array([r[key] for r in rows["real"]])
+        null = np.array([r[key] for r in rows["null"]])
+        wins = int(np.sum(real > null))
+        line = f"{key}: real > null in {wins} of {len(real)} seeds"
+        if len(real) > 1:
+            # The arms of a seed share the policy's initialization, the envs' seeds and every
+            # design until the first update: the signed-rank test pairs them by seed.
+            welch = stats.ttest_ind(real, null, equal_var=False, alternative="greater")
+            mann = stats.mannwhitneyu(real, null, alternative="greater")
+            paired = stats.wilcoxon(real - null, alternative="greater")
+            line += (
+                f"; one-sided Welch t = {welch.statistic:.2f}, p = {welch.pvalue:.3f}; "
+                f"Mann-Whitney U p = {mann.pvalue:.3f}; Wilcoxon signed-rank (paired by seed) "
+                f"p = {paired.pvalue:.3f}"
+            )
+        print(line)
     toy = [_toy(args.toy_timesteps, s) for s in args.toy_seeds]
     print(
         f"\ntoy env, default preset, {args.toy_timesteps:,} steps, seeds {args.toy_seeds}: "
