@@ -6,7 +6,9 @@ ratios:
 
 - ``envs``: env steps per second of 8 envs (``--n-envs``) per robot, random actions, a new
   uniform random design every episode: DummyVecEnv over Monitor(gym.make(id)), MorphVecEnv on
-  one thread, and MorphVecEnv on ``--threads`` threads (default: one per CPU);
+  one thread, and MorphVecEnv on ``--threads`` threads (default: one per CPU); and where a
+  batched vector step's time goes (the engine's physics call, the robot's batched step, the
+  envs' own resets, the rest), against the time that 2x DummyVecEnv's rate allows;
 - ``engines``: the physics alone (``mj_step`` with the frame skip for 8 bodies of random designs):
   a plain loop and the thread pool (both with ``mj_rnePostConstraint`` after each step, as
   Gymnasium's ``do_simulation``; the pool is MorphVecEnv's engine for the Ant),
@@ -97,14 +99,34 @@ def bench_envs(robot: str, n_envs: int, threads: int, steps: int, repeats: int, 
         venv.reset()
         vec_steps_per_second(venv, rng.uniform(-1, 1, (50, *shape)).astype(np.float32))
 
+    # Where a batched vector step's time goes: timers on the engine's physics call, the robot's
+    # batched step and the envs' resets (the rest: the time limit, the infos, Monitor's records).
+    spent = {name: dict.fromkeys(ENV_PARTS, 0.0) for name in venvs if name != "dummy"}
+    for name, parts in spent.items():
+        batch = venvs[name]._batch
+        batch.physics.step = _timed(batch.physics.step, parts, "physics")
+        batch.step_twin.step = _timed(batch.step_twin.step, parts, "robot step")
+        batch.reset = _timed(batch.reset, parts, "resets")
+    split: dict[str, dict[str, list[float]]] = {name: {} for name in venvs}
+
     def run(name: str, rep: int) -> float:
         actions = np.random.default_rng(seed + rep).uniform(-1, 1, (steps, *shape))
-        return vec_steps_per_second(venvs[name], actions.astype(np.float32))
+        for key in spent.get(name, {}):
+            spent[name][key] = 0.0
+        rate = vec_steps_per_second(venvs[name], actions.astype(np.float32))
+        split[name].setdefault("step", []).append(1e6 * venvs[name].num_envs / rate)
+        for key, seconds in spent.get(name, {}).items():
+            split[name].setdefault(key, []).append(1e6 * seconds / steps)
+        return rate
 
     rates = interleaved({name: partial(run, name) for name in venvs}, repeats)
     for venv in venvs.values():
         venv.close()
-    return rates
+    return rates, split
+
+
+#: The parts of a batched vector step that the envs part times.
+ENV_PARTS = ("physics", "robot step", "resets")
 
 
 # ------------------------------------------------------------------------------------ engines
@@ -294,14 +316,35 @@ def main() -> None:
               f"{args.steps} vector steps)")  # fmt: skip
         print(f"| robot | DummyVecEnv | batch, 1 thread | {many} | ratio 1 thread | ratio |")
         print("|---|---|---|---|---|---|")
+        splits = {}
         for robot in args.robots:
-            r = bench_envs(robot, args.n_envs, threads, args.steps, args.repeats, args.seed)
+            r, splits[robot] = bench_envs(
+                robot, args.n_envs, threads, args.steps, args.repeats, args.seed
+            )
             m = {name: statistics.median(v) for name, v in r.items()}
             print(
                 f"| {robot} | {m['dummy']:,.0f} | {m['batch, 1 thread']:,.0f} | {m[many]:,.0f} | "
                 f"{median_ratio(r, 'batch, 1 thread', 'dummy'):.2f} | "
                 f"{median_ratio(r, many, 'dummy'):.2f} |"
             )
+        print(f"\nwhere a vector step's time goes, us per vector step of {args.n_envs} envs "
+              "(medians over the repeats); the rest: the time limit, the infos, Monitor's "
+              "records")  # fmt: skip
+        print("| robot | vector env | whole step | physics | robot's batched step | resets "
+              "(a new design each) | the rest | 2x DummyVecEnv's rate allows |")  # fmt: skip
+        print("|---|---|---|---|---|---|---|---|")
+        for robot, split in splits.items():
+            budget = statistics.median(split["dummy"]["step"]) / 2
+            for name, parts in split.items():
+                m = {key: statistics.median(v) for key, v in parts.items()}
+                if name == "dummy":
+                    print(f"| {robot} | DummyVecEnv | {m['step']:.0f} | - | - | - | - | - |")
+                    continue
+                rest = m["step"] - sum(m[key] for key in ENV_PARTS)
+                print(
+                    f"| {robot} | {name} | {m['step']:.0f} | {m['physics']:.0f} | "
+                    f"{m['robot step']:.0f} | {m['resets']:.0f} | {rest:.0f} | {budget:.0f} |"
+                )
     if "engines" in args.parts:
         steps = max(1, args.steps // 4)
         print(f"\nphysics only, env steps/s ({args.repeats} x {steps} steps), and the largest "
