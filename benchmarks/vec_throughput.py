@@ -76,6 +76,10 @@ def interleaved(
 
 
 # --------------------------------------------------------------------------------------- envs
+#: The parts of a batched vector step that the envs part times.
+ENV_PARTS = ("physics", "robot step", "resets")
+
+
 def vec_steps_per_second(venv: VecEnv, actions: np.ndarray) -> float:
     start = time.perf_counter()
     for action in actions:
@@ -123,10 +127,6 @@ def bench_envs(robot: str, n_envs: int, threads: int, steps: int, repeats: int, 
     for venv in venvs.values():
         venv.close()
     return rates, split
-
-
-#: The parts of a batched vector step that the envs part times.
-ENV_PARTS = ("physics", "robot step", "resets")
 
 
 # ------------------------------------------------------------------------------------ engines
