@@ -13,7 +13,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import gym_morph  # noqa: F401  (registers the Morph ids in every process that unpickles this)
 from gym_morph import DesignSpace
-from gym_morph.vector import MorphVecEnv, batchable
+from gym_morph.vector import batchable
+from gym_morph.vector.sb3 import MorphVecEnv
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:

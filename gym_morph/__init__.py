@@ -9,8 +9,8 @@
     env = gym.make("MorphHopper-v0", design={"leg_length": 0.6})
     env.unwrapped.design_space   # names, default, bounds
 
-:mod:`gym_morph.vector` steps a batch of them per call: ``MorphVecEnv`` (Stable-Baselines3) and
-``MorphVectorEnv`` (Gymnasium, each id's ``vector_entry_point``).
+:mod:`gym_morph.vector` steps a batch of them per call: ``MorphVectorEnv`` (Gymnasium, each id's
+``vector_entry_point``) and ``gym_morph.vector.sb3.MorphVecEnv`` (Stable-Baselines3).
 """
 
 from __future__ import annotations

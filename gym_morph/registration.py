@@ -11,8 +11,9 @@ MAX_EPISODE_STEPS = 1000
 
 #: id -> (entry point, v5 twin). The twin is the Gymnasium env the level id reproduces.
 ENV_IDS: dict[str, tuple[str, str]] = {}
-#: id -> its ``vector_entry_point``: the batched engine of :mod:`gym_morph.vector`, which
-#: ``gym.make_vec`` uses unless told ``vectorization_mode="sync"`` or ``"async"``.
+#: id -> its ``vector_entry_point``: the batched Gymnasium vector env of
+#: :mod:`gym_morph.vector.vector_env`, which ``gym.make_vec`` uses unless told
+#: ``vectorization_mode="sync"`` or ``"async"``.
 VECTOR_ENTRY_POINTS: dict[str, str] = {}
 for _robot, _cls, _twin in (
     ("Hopper", "MorphHopperEnv", "Hopper-v5"),
@@ -21,7 +22,7 @@ for _robot, _cls, _twin in (
 ):
     for _id in (f"Morph{_robot}-v0", f"Morph{_robot}-Incline-v0"):
         ENV_IDS[_id] = (f"gym_morph.envs:{_cls}", _twin)
-        VECTOR_ENTRY_POINTS[_id] = f"gym_morph.vector:{_robot.lower()}_vector_env"
+        VECTOR_ENTRY_POINTS[_id] = f"gym_morph.vector.vector_env:{_robot.lower()}_vector_env"
 
 
 def register_envs() -> None:

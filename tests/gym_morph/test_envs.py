@@ -1,9 +1,6 @@
 """The Morph envs: Gymnasium/SB3 conformance, determinism, the v5 anchor, the design API."""
 
 import pickle
-import subprocess
-import sys
-import textwrap
 import warnings
 
 import gymnasium as gym
@@ -63,14 +60,6 @@ def assert_same(a, b):
             assert_same(x, y)
     else:
         assert np.array_equal(a, b), (a, b)
-
-
-def test_every_id_is_registered_with_a_time_limit():
-    assert sorted(ENV_IDS) == sorted(
-        f"Morph{r}{s}-v0" for r in ("Hopper", "Walker", "Ant") for s in ("", "-Incline")
-    )
-    for env_id in ENV_IDS:
-        assert gym.spec(env_id).max_episode_steps == 1000
 
 
 @pytest.mark.parametrize("which", ["default", "low", "high", "random"])
@@ -137,19 +126,6 @@ def test_design_in_obs_false_gives_the_v5_observation():
     v5 = gym.make("Hopper-v5")
     assert morph.observation_space.shape == v5.observation_space.shape
     np.testing.assert_array_equal(morph.reset(seed=1)[0], v5.reset(seed=1)[0])
-
-
-def test_fresh_process_can_make_an_env_by_module_id():
-    code = textwrap.dedent(
-        """
-        import gymnasium as gym
-        env = gym.make("gym_morph:MorphAnt-Incline-v0")
-        obs, info = env.reset(seed=0)
-        print(obs.shape[0], len(info["design"]))
-        """
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["130", "25"]
 
 
 def test_design_api():

@@ -1,0 +1,21 @@
+"""Batched vector envs: every body of a batch stepped in one call, the env logic in numpy.
+
+One engine (:mod:`gym_morph.vector.engine`) with two physics back ends
+(:mod:`~gym_morph.vector.batched_physics` on ``mujoco.batch``,
+:mod:`~gym_morph.vector.threaded_physics` on a thread pool) behind two front ends:
+
+- :class:`~gym_morph.vector.vector_env.MorphVectorEnv`, a Gymnasium ``VectorEnv``: each Morph
+  id's ``vector_entry_point``, for ``gym.make_vec``;
+- :class:`~gym_morph.vector.sb3.MorphVecEnv`, a Stable-Baselines3 ``VecEnv``. It is not handed
+  on here, so that ``gym.make_vec`` does not import Stable-Baselines3: import it as
+  ``from gym_morph.vector.sb3 import MorphVecEnv``.
+
+With the same seeds, designs and actions they give what ``DummyVecEnv([Monitor(gym.make(id)),
+...])`` (or Gymnasium's ``SyncVectorEnv``) gives, bit for bit; ``tests/gym_morph/vector/``
+checks every id over thousands of steps with resets and a new design every episode.
+"""
+
+from gym_morph.vector.engine import batchable, default_threads
+from gym_morph.vector.vector_env import MorphVectorEnv
+
+__all__ = ["MorphVectorEnv", "batchable", "default_threads"]

@@ -1,0 +1,51 @@
+"""Registration: every Morph id, its time limit, its module id, its batched vector entry point."""
+
+import subprocess
+import sys
+import textwrap
+
+import gymnasium as gym
+import pytest
+from gymnasium.envs.registration import load_env_creator
+
+import gym_morph
+from gym_morph.registration import INCLINE_DEG, MAX_EPISODE_STEPS, VECTOR_ENTRY_POINTS
+from gym_morph.vector import MorphVectorEnv
+
+ENV_IDS = list(gym_morph.ENV_IDS)
+
+
+def test_every_id_is_registered_with_a_time_limit():
+    assert sorted(ENV_IDS) == sorted(
+        f"Morph{r}{s}-v0" for r in ("Hopper", "Walker", "Ant") for s in ("", "-Incline")
+    )
+    for env_id in ENV_IDS:
+        assert gym.spec(env_id).max_episode_steps == 1000
+
+
+def test_fresh_process_can_make_an_env_by_module_id():
+    code = textwrap.dedent(
+        """
+        import gymnasium as gym
+        env = gym.make("gym_morph:MorphAnt-Incline-v0")
+        obs, info = env.reset(seed=0)
+        print(obs.shape[0], len(info["design"]))
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["130", "25"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_vector_entry_point_resolves_to_the_batched_vector_env(env_id):
+    spec = gym.spec(env_id)
+    assert spec.vector_entry_point == VECTOR_ENTRY_POINTS[env_id]
+    assert callable(load_env_creator(spec.vector_entry_point))
+    venv = gym.make_vec(env_id, num_envs=1)
+    try:
+        assert isinstance(venv.unwrapped, MorphVectorEnv)
+        assert venv.unwrapped._batch.max_episode_steps == MAX_EPISODE_STEPS
+        incline = venv.unwrapped.envs[0].incline_deg
+        assert incline == (INCLINE_DEG if "-Incline-" in env_id else 0.0)
+    finally:
+        venv.close()
