@@ -10,12 +10,15 @@ TORCH ?= torch==2.13.0
 # Python code checked by ruff (house style: ruff.toml).
 LINTED := gym_morph codesign baselines benchmarks tests setup.py
 
-# The demo: a short co-design run of the Hopper (a few minutes on 2 cores).
+# The demo: a short co-design run of the Hopper at the `small` preset (under 3 minutes on 2 cores,
+# install included), then its pictures: the gait's filmstrip and the design's evolution.
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
-DEMO_ARGS ?= --timesteps 150000 --seed 0 --histogram-every 50000 --histogram-designs 20 \
-	--eval-episodes 20 --stochastic-eval-episodes 10
+DEMO_ARGS ?= --preset small --timesteps 150000 --seed 0 --eval-episodes 20 \
+	--stochastic-eval-episodes 10
+# `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
+CHECK_ARGS ?= -m "not heavy and not slow"
 
-.PHONY: demo tour test lint fix bench clean
+.PHONY: demo tour test check lint fix bench clean
 
 $(VENV)/.installed: setup.py
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -26,7 +29,7 @@ $(VENV)/.installed: setup.py
 
 # `make demo`: co-design of MorphHopper-v0 on a small budget, with a progress bar and a summary.
 demo: $(VENV)/.installed
-	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) $(DEMO_ARGS)
+	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) --pictures $(DEMO_ARGS)
 	mkdir -p runs && ln -sfn $(abspath $(DEMO_OUT)) runs/demo  # the notebook's default RUN_DIR
 
 # `make tour`: no learning; every Morph env with random bodies and random actions.
@@ -35,6 +38,9 @@ tour: $(VENV)/.installed
 
 test: $(VENV)/.installed lint
 	$(PY) -m pytest -q
+
+check: $(VENV)/.installed lint
+	$(PY) -m pytest -q $(CHECK_ARGS)
 
 lint: $(VENV)/.installed
 	$(RUFF) check $(LINTED)

@@ -28,6 +28,7 @@ setup(
         "sb3-contrib>=2.9,<3",
         "tensorboard>=2.10",
         "scikit-optimize>=0.10.2",
+        "scipy>=1.10",
         "matplotlib>=3.7",
     ],
     entry_points={

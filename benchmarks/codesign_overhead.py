@@ -26,8 +26,8 @@ from stable_baselines3 import PPO
 from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
 from codesign.envs import check_design_env, make_env, make_vec_env
+from codesign.lifecycle import build_model
 from codesign.presets import Schedule, get_preset
-from codesign.training import build_model
 
 
 def build(env_id: str, preset, seed: int) -> PPO:
@@ -55,10 +55,9 @@ def main() -> None:
         total,
         partial(make_env, args.env),
         # Design updates from the first iteration on, no pruning, no fine-tuning.
-        schedule=Schedule(warmup=0.0, prune_at=(), finetune=0.0),
-        design_optim=preset.design_optim,
-        design_batch=preset.design_batch,
-        histogram_every=0,
+        settings=preset.replace(
+            schedule=Schedule(warmup=0.0, prune_at=(), finetune=0.0), histogram_every=0
+        ),
     )
     callback.install(co.get_env())
     rates: dict[str, list[float]] = {"plain": [], "codesign": []}

@@ -33,19 +33,19 @@ import argparse
 import json
 import os
 import statistics
-import sys
 
 import numpy as np
 from scipy import stats
 
 import codesign
+from codesign.checkpoint import load_policy
 from codesign.distribution import DesignDistribution
 from codesign.envs import check_design_env, make_env
 from codesign.evaluation import EpisodeRunner, policy_actor
 from codesign.presets import DEFAULT_PRESET, get_preset
 from codesign.rundir import DESIGN_HISTORY, RunDir
+from codesign.toy import ENV_ID, SPACE, U_BEST
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))  # the toy env of the tests
 # Only the gradient moves the distribution: the default preset's warm-up, then no pruning and
 # no fine-tuning.
 SIGNAL_SCHEDULE = {
@@ -95,7 +95,7 @@ def _measure(out: str, designs: int, seed: int) -> dict[str, float]:
         d.means = space.normalize(np.asarray(record["means"]))
         d.log_stds = np.log(np.asarray(record["stds"]) / space.unit_scale)
         dists.append(d)
-    model, normalizer = run.load_policy()
+    model, normalizer = load_policy(run)
     act = policy_actor(model, True, normalizer)
     runner = EpisodeRunner(lambda: make_env(state["env_id"]))
     try:
@@ -112,8 +112,6 @@ def _measure(out: str, designs: int, seed: int) -> dict[str, float]:
 
 
 def _toy(timesteps: int, seed: int) -> float:
-    from tests.codesign.toy import ENV_ID, SPACE, U_BEST
-
     result = codesign.train(
         ENV_ID, timesteps, seed=seed, n_envs=4, n_steps=64, batch_size=128, n_epochs=2,
         eval_episodes=4, stochastic_eval_episodes=0,

@@ -26,7 +26,7 @@ import statistics
 
 from baselines import stats
 from baselines.executors import LocalExecutor
-from codesign.presets import LEARNERS
+from codesign.learners import LEARNERS
 from codesign.rundir import RunDir
 
 #: The learner every other is compared with.

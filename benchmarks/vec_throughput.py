@@ -50,10 +50,13 @@ import gym_morph
 from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
 from codesign.envs import TORCH_THREADS, check_design_env, make_env, make_vec_env
+from codesign.lifecycle import build_model
 from codesign.presets import Schedule, get_preset
-from codesign.training import build_model
 from gym_morph import UniformDesignSampler
-from gym_morph.vector import MorphVecEnv, _BatchedPhysics, _ThreadedPhysics, default_threads
+from gym_morph.vector import default_threads
+from gym_morph.vector.batched_physics import _BatchedPhysics
+from gym_morph.vector.sb3 import MorphVecEnv
+from gym_morph.vector.threaded_physics import _ThreadedPhysics
 
 ROBOTS = ("Hopper", "Walker", "Ant")
 
@@ -226,10 +229,9 @@ def codesign_model(env_id: str, venv: VecEnv, preset, total: int, seed: int):
         total,
         partial(make_env, env_id),
         # Design updates from the first iteration on, no pruning, no fine-tuning.
-        schedule=Schedule(warmup=0.0, prune_at=(), finetune=0.0),
-        design_optim=preset.design_optim,
-        design_batch=preset.design_batch,
-        histogram_every=0,
+        settings=preset.replace(
+            schedule=Schedule(warmup=0.0, prune_at=(), finetune=0.0), histogram_every=0
+        ),
     )
     callback.install(model.get_env())
     return model, callback

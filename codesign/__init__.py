@@ -14,12 +14,17 @@ One module per concept:
 - :mod:`codesign.distribution`: the design mixture, its REINFORCE-Adam optimizer, and the
   sampler the training envs draw bodies from;
 - :mod:`codesign.callback`: the co-design optimizer as an SB3 callback;
-- :mod:`codesign.presets`: every hyperparameter (learners, presets, schedule) and
-  ``resolve_settings``;
+- :mod:`codesign.learners`: the SB3 and sb3-contrib learners a run can use;
+- :mod:`codesign.presets`: every hyperparameter (presets, schedule) and ``resolve_settings``;
 - :mod:`codesign.evaluation`: the evaluation protocol, its constants and episode runner;
-- :mod:`codesign.rundir`: run and sweep directories, and the result record of every method;
-- :mod:`codesign.training`: ``train`` and ``build_model``;
+- :mod:`codesign.reevaluation`: a finished run scored again (``codesign eval``);
+- :mod:`codesign.rundir`, :mod:`codesign.record`, :mod:`codesign.config`,
+  :mod:`codesign.checkpoint`, :mod:`codesign.episodes`: a run directory, its result record,
+  its ``config.json``, its checkpoints, its log of training episodes;
+- :mod:`codesign.lifecycle`: one run's lifecycle, shared with fixed-design training;
+- :mod:`codesign.training`: ``train``;
 - :mod:`codesign.envs`: training env factories and design-aware observation normalization;
+- :mod:`codesign.toy`: a toy design env with a known best design, for tests and benchmarks;
 - :mod:`codesign.plots`, :mod:`codesign.render`, :mod:`codesign.cli`: pictures, gaits, command.
 """
 
@@ -30,20 +35,15 @@ from codesign.evaluation import (
     EVAL_ENVS,
     EVAL_EPISODES,
     EpisodeRunner,
-    evaluate,
     evaluate_design,
 )
-from codesign.presets import (
-    LEARNERS,
-    PRESETS,
-    Preset,
-    Schedule,
-    get_learner,
-    get_preset,
-    resolve_settings,
-)
-from codesign.rundir import RunDir, RunDirError, RunResult
-from codesign.training import build_model, train
+from codesign.learners import LEARNERS, get_learner
+from codesign.lifecycle import build_model
+from codesign.presets import PRESETS, Preset, Schedule, get_preset, resolve_settings
+from codesign.record import RunResult
+from codesign.reevaluation import evaluate
+from codesign.rundir import RunDir, RunDirError
+from codesign.training import train
 
 __all__ = [
     "Adam",

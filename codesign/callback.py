@@ -33,13 +33,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from codesign.distribution import (
     Adam,
-    AdamConfig,
     DesignDistribution,
     FixedSample,
     MixtureSampler,
 )
-from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_ENVS, EpisodeRunner, policy_actor
-from codesign.presets import Schedule
+from codesign.evaluation import EVAL_ENVS, EpisodeRunner, policy_actor
+from codesign.presets import DEFAULT_PRESET, Preset, get_preset
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
 
@@ -70,18 +69,12 @@ class CoDesignCallback(BaseCallback):
         design_space: The robot's design space (for physical units and names).
         total_timesteps: The training budget T that the schedule's fractions refer to.
         make_eval_env: Builds one evaluation env (same id as training, no SB3 wrappers).
-        schedule: Budget fractions of warm-up, pruning points and fine-tuning.
-        design_optim: Adam settings for the distribution; ``lr=None`` is the step-size rule
-            (:meth:`design_lr`).
-        design_batch: Finished episodes per design update (with ``design_per_rollout``: designs).
-        design_per_rollout: The reference's batches: one design per env per rollout.
-        prune_designs: Designs per alive component when pruning (the paper's 100); None scales
-            them with the budget: ``prune_budget`` of T over all prunings.
-        prune_budget: Fraction of T that budget-scaled pruning may spend.
-        histogram_every: Steps between reward-histogram samples; 0 records none.
-        histogram_designs: Designs per histogram sample (the paper's 100).
+        settings: The run's :class:`~codesign.presets.Preset` (None: the ``default`` preset).
+            The callback reads its design-learning fields: ``schedule``, ``design_optim``
+            (``lr=None`` is the step-size rule, :meth:`design_lr`), ``design_batch``,
+            ``design_per_rollout``, ``prune_designs`` and ``prune_budget``,
+            ``histogram_every`` and ``histogram_designs``, and ``eval_deterministic``.
         eval_envs: Evaluation envs stepped in lockstep.
-        eval_deterministic: The protocol's action mode, for pruning and histograms.
         run_dir: Where ``design_history.jsonl`` and ``histograms.jsonl`` go; None writes nothing.
         seed: Seeds the evaluation episodes (and the per-rollout designs).
         verbose: SB3 verbosity.
@@ -98,16 +91,8 @@ class CoDesignCallback(BaseCallback):
         design_space: DesignSpace,
         total_timesteps: int,
         make_eval_env: Callable[[], gym.Env],
-        schedule: Schedule = Schedule(),
-        design_optim: AdamConfig = AdamConfig(),
-        design_batch: int = 1,
-        design_per_rollout: bool = False,
-        prune_designs: int | None = 100,
-        prune_budget: float = 0.03,
-        histogram_every: int = 0,
-        histogram_designs: int = 100,
+        settings: Preset | None = None,
         eval_envs: int = EVAL_ENVS,
-        eval_deterministic: bool = EVAL_DETERMINISTIC,
         run_dir: str | RunDir | None = None,
         seed: int = 0,
         verbose: int = 0,
@@ -118,22 +103,22 @@ class CoDesignCallback(BaseCallback):
                 f"the distribution has {distribution.dim} dimensions, "
                 f"the design space {design_space.dim}"
             )
-        if design_batch < 1:
-            raise ValueError(f"design_batch={design_batch} must be >= 1")
+        settings = get_preset(DEFAULT_PRESET) if settings is None else settings
+        self.settings = settings
         self.distribution = distribution
         self.design_space = design_space
         self.total_timesteps = int(total_timesteps)
         self.make_eval_env = make_eval_env
-        self.schedule = schedule
-        self.optimizer = Adam(design_optim, distribution.params.shape)
-        self.design_batch = int(design_batch)
-        self.design_per_rollout = design_per_rollout
-        self.prune_designs = prune_designs
-        self.prune_budget = prune_budget
-        self.histogram_every = histogram_every
-        self.histogram_designs = histogram_designs
+        self.schedule = settings.schedule
+        self.optimizer = Adam(settings.design_optim, distribution.params.shape)
+        self.design_batch = int(settings.design_batch)
+        self.design_per_rollout = settings.design_per_rollout
+        self.prune_designs = settings.prune_designs
+        self.prune_budget = settings.prune_budget
+        self.histogram_every = settings.histogram_every
+        self.histogram_designs = settings.histogram_designs
         self.eval_envs = eval_envs
-        self.eval_deterministic = eval_deterministic
+        self.eval_deterministic = settings.eval_deterministic
         self.run_dir = None if run_dir is None else RunDir(run_dir)
         self.rng = np.random.default_rng(seed)
         self.return_permutation: np.random.Generator | None = None
@@ -142,7 +127,7 @@ class CoDesignCallback(BaseCallback):
         self.design_updates = 0
         self.prunes_done = 0
         self.finetuning = False
-        self.next_histogram = 0 if histogram_every else None
+        self.next_histogram = 0 if self.histogram_every else None
         # Finished design-phase episodes not yet used: (u, component, return).
         self._episodes: list[tuple[np.ndarray, int, float]] = []
         # Accounting of design-phase episodes: collected = used + dropped + pending.
@@ -355,7 +340,8 @@ class CoDesignCallback(BaseCallback):
     ) -> float | None:
         # The agreement of the gradients of two random halves of the batch, a measure of its
         # signal to noise: for gradients s + noise, cos ~ |s|^2 / (|s|^2 + 2 var / n). The
-        # README's batch-size rule is read off it. Its own generator: it changes nothing else.
+        # batch-size rule of docs/method.md is read off it. Its own generator: it changes
+        # nothing else.
         n = len(returns)
         if n < 4:
             return None

@@ -2,11 +2,11 @@
 
 ::
 
-    codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME [--preset default|paper]
-                   [--vec auto|batch|dummy|subproc] [--resume] [--env-kwargs JSON]
-                   [--n-envs 8] [--prune-designs 100] ...
-    codesign eval RUN_DIR --episodes 100
-    codesign render RUN_DIR --video gait.mp4 --filmstrip gait.png
+    codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME
+                   [--preset default|small|paper] [--vec auto|batch|dummy|subproc] [--resume]
+                   [--env-kwargs JSON] [--pictures] [--n-envs 8] [--prune-designs 100] ...
+    codesign eval RUN_DIR --episodes 100 [--rewrite-final]
+    codesign render RUN_DIR     (gait.mp4 and gait.png in RUN_DIR; --video, --filmstrip: elsewhere)
 
 Every field of :class:`~codesign.presets.Preset` is also a flag (``--n-envs``,
 ``--learning-rate``, ``--schedule '{"warmup": 0.05}'``, ...), made from the dataclass by
@@ -106,7 +106,11 @@ def _json(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:
-        raise argparse.ArgumentTypeError(f"expected JSON such as [64, 64], got {text!r}: {err}")
+        raise argparse.ArgumentTypeError(
+            f"expected JSON: an object such as '{{\"learning_starts\": 1000}}' (--algo-kwargs, "
+            f"--schedule, --design-optim) or a list such as '[64, 64]' (--net-arch), got "
+            f"{text!r}: {err}"
+        ) from None
 
 
 def _env_kwargs(text: str) -> dict[str, Any]:
@@ -139,12 +143,17 @@ def _field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-def add_preset_arguments(parser: argparse.ArgumentParser) -> None:
+def add_preset_arguments(parser: argparse.ArgumentParser, exclude: Sequence[str] = ()) -> None:
     """Add a flag for every :class:`~codesign.presets.Preset` field (but ``name``).
 
     Numbers, strings and booleans (``--norm-reward`` / ``--no-norm-reward``) are plain flags;
     tuples and the nested ``schedule`` and ``design_optim`` take JSON. A flag not given leaves
     the preset's value; :func:`preset_overrides` collects the given ones.
+
+    Args:
+        parser: The (sub)command's parser.
+        exclude: Fields that get no flag, as they do nothing in that command (a fixed-design
+            command's :data:`~codesign.presets.DESIGN_FIELDS`).
     """
     group = parser.add_argument_group(
         "settings", "fields of the preset, each overriding the value of --preset"
@@ -155,7 +164,7 @@ def add_preset_arguments(parser: argparse.ArgumentParser) -> None:
         get_preset(DEFAULT_PRESET),
     )
     for f in dataclasses.fields(Preset):
-        if f.name == "name":
+        if f.name == "name" or f.name in exclude:
             continue
         flag, hint, value = "--" + f.name.replace("_", "-"), hints[f.name], getattr(default, f.name)
         if dataclasses.is_dataclass(value):
@@ -202,21 +211,54 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--checkpoint-every", type=_whole, default=None, help="steps between checkpoints"
     )
+    t.add_argument(
+        "--pictures",
+        action="store_true",
+        help="when the run ends, write the gait's filmstrip (gait.png) and the design's "
+        "evolution (design_evolution.png) into the run directory",
+    )
     add_env_kwargs_argument(t)
     add_preset_arguments(t)
-    r = sub.add_parser("render", help="render the final design's gait: video and filmstrip")
-    r.add_argument("run_dir")
-    r.add_argument("--video", default=None, help="MP4 to write (tracking camera)")
-    r.add_argument(
-        "--filmstrip", default=None, help="PNG to write: frames at fixed intervals, overlaid"
+    r = sub.add_parser(
+        "render",
+        help="render the final design's gait: video and filmstrip",
+        description="Render a finished run's final design under its final policy. With neither "
+        "--video nor --filmstrip, write both into the run directory: RUN_DIR/gait.mp4 and "
+        "RUN_DIR/gait.png. The video draws every step: a whole 1000-step episode takes about "
+        "a minute on 2 cores; the filmstrip alone takes seconds. Progress bars show the steps "
+        "run and the frames drawn.",
     )
-    r.add_argument("--frames", type=int, default=8, help="frames in the filmstrip")
-    r.add_argument("--max-steps", type=int, default=MAX_EPISODE_STEPS)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("run_dir")
+    r.add_argument(
+        "--video",
+        default=None,
+        help="MP4 to write (tracking camera); RUN_DIR/gait.mp4 when neither option is given",
+    )
+    r.add_argument(
+        "--filmstrip",
+        default=None,
+        help="PNG to write: frames at fixed intervals, overlaid; RUN_DIR/gait.png when neither "
+        "option is given",
+    )
+    r.add_argument("--frames", type=int, default=8, help="frames in the filmstrip (default: 8)")
+    r.add_argument(
+        "--max-steps",
+        type=int,
+        default=MAX_EPISODE_STEPS,
+        help=f"steps of the episode at most (default: {MAX_EPISODE_STEPS}, a whole episode; "
+        "the video costs about 0.05 s a step on 2 cores)",
+    )
+    r.add_argument("--seed", type=int, default=0, help="the episode's reset seed (default: 0)")
     e = sub.add_parser("eval", help="re-evaluate a finished run")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument(
+        "--rewrite-final",
+        action="store_true",
+        help="re-make a lost or damaged final.json from the run's checkpoint, by the run's own "
+        "protocol (the damaged file is kept as final.json.damaged)",
+    )
     return parser
 
 
@@ -224,10 +266,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``codesign`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     # Imported here so that `codesign --help` answers at once.
-    from codesign import evaluation, training
+    from codesign import reevaluation, training
 
     if args.command == "render":
         from codesign.render import render_gait
+
+        bars: dict[str, tqdm] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            # One bar per stage: the steps of the episode, then the frames of each picture.
+            if stage not in bars:
+                unit = "step" if stage == "episode" else "frame"
+                bars[stage] = tqdm(
+                    total=total, desc=stage, unit=unit, dynamic_ncols=True, mininterval=0.5
+                )
+            bar = bars[stage]
+            bar.total = total  # an episode that ends early is shorter than --max-steps
+            bar.update(done - bar.n)
+            if done >= total:
+                bar.close()
 
         try:
             report = render_gait(
@@ -237,10 +294,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 n_frames=args.frames,
                 max_steps=args.max_steps,
                 seed=args.seed,
+                progress=progress,
             )
         except (ValueError, OSError) as err:
             print(f"codesign render: error: {err}", file=sys.stderr)
             return 2
+        finally:
+            for bar in bars.values():
+                bar.close()
         print(
             f"{report['steps']} steps, return {report['return']:.1f}"
             + "".join(f"\n{k}: {report[k]}" for k in ("video", "filmstrip") if report[k])
@@ -249,7 +310,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.command == "eval":
         try:
-            report = evaluation.evaluate(args.run_dir, episodes=args.episodes, seed=args.seed)
+            if args.rewrite_final:
+                result = reevaluation.rewrite_final(args.run_dir)
+                print(f"{args.run_dir}/final.json re-made from the checkpoint")
+                print(summary(result))
+                return 0
+            report = reevaluation.evaluate(args.run_dir, episodes=args.episodes, seed=args.seed)
         except (ValueError, OSError) as err:
             print(f"codesign eval: error: {err}", file=sys.stderr)
             return 2
@@ -282,14 +348,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 130
     print(summary(result))
+    if args.pictures:
+        from codesign.plots import design_evolution
+        from codesign.render import save_filmstrip
+
+        print(f"gait (filmstrip of the final design): {save_filmstrip(args.out)}")
+        print(f"design distribution over training:    {design_evolution(args.out)}")
     return 0
+
+
+#: How the summary names a run by its method.
+_METHOD_NAMES = {"codesign": "co-design", "default": "PPO on the default body"}
 
 
 def summary(result) -> str:
     """The final summary: design by parameter, evaluation return, steps used."""
     lines = [
         "",
-        f"co-design of {result.env_id} (seed {result.seed}) finished in {result.wall_time_s:.0f} s",
+        f"{_METHOD_NAMES.get(result.method, result.method)} of {result.env_id} "
+        f"(seed {result.seed}) finished in {result.wall_time_s:.0f} s",
         f"final design ({len(result.design)} parameters, metres):",
     ]
     width = max(len(n) for n in result.design)

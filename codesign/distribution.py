@@ -243,7 +243,7 @@ class DesignDistribution:
             raise ValueError(f"component {component} is not an alive component")
 
 
-@dataclass
+@dataclass(frozen=True)
 class AdamConfig:
     """Adam for the design distribution (the reference's values).
 

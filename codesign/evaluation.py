@@ -5,8 +5,8 @@ on envs of its own, never on the training envs, and counts its steps so that bud
 compared honestly. This module holds the protocol's constants, :class:`EpisodeRunner` (one
 episode per design over a few envs in lockstep), :func:`policy_actor`, :func:`evaluate_design`
 (the protocol itself), :func:`final_scores` and :func:`selection_scores` (the two uses of the
-protocol: a reported score, and the score a search chooses by) and :func:`evaluate` (a finished
-run, again).
+protocol: a reported score, and the score a search chooses by). A finished run scored again:
+:mod:`codesign.reevaluation`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from codesign.envs import check_design_env, make_env
+from codesign.envs import make_env
 
 #: Final evaluation: episodes of the final design under the final policy (the paper's 100).
 EVAL_EPISODES = 100
@@ -258,6 +258,7 @@ def selection_scores(
     settings: Any,
     n_envs: int = EVAL_ENVS,
     seed: int = 0,
+    normalizer: Any = None,
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> dict[str, float | int | None]:
     """The score a search chooses by: the protocol's episodes, on :data:`SELECTION_SEEDS`.
@@ -271,7 +272,7 @@ def selection_scores(
     """
     return _protocol_scores(
         model, env_id, design, settings, seed, SELECTION_SEEDS, n_envs=n_envs,
-        env_kwargs=env_kwargs,
+        normalizer=normalizer, env_kwargs=env_kwargs,
     )  # fmt: skip
 
 
@@ -294,58 +295,5 @@ def _protocol_scores(
         "return_std": float(np.std(returns)),
         "stochastic_return_mean": None,
         "stochastic_return_std": None,
-        "timesteps_eval": int(lengths.sum()),
-    }
-
-
-def load_final_policy(run_dir: str) -> tuple[Any, NDArray[np.float64], Any, Any]:
-    """A finished run's result, final design (an array in physical units), model, normalizer.
-
-    Raises:
-        RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
-    """
-    from codesign.rundir import RunDir
-
-    run = RunDir(run_dir)
-    final = run.final()
-    model, normalizer = run.load_policy()
-    space = check_design_env(final.env_id, run.env_kwargs())
-    return final, space.validate(final.design), model, normalizer
-
-
-def evaluate(
-    run_dir: str,
-    episodes: int = EVAL_EPISODES,
-    seed: int = 0,
-    deterministic: bool = EVAL_DETERMINISTIC,
-) -> dict[str, Any]:
-    """Re-evaluate a finished run's final design and policy over ``episodes`` episodes.
-
-    The env is made with the run's recorded ``env_kwargs``.
-
-    Raises:
-        RunDirError: If ``run_dir`` is not a finished co-design run (the message says why).
-    """
-    if episodes < 1:
-        raise ValueError(f"episodes={episodes} must be >= 1")
-    from codesign.rundir import RunDir
-
-    final, design, model, normalizer = load_final_policy(run_dir)
-    returns, lengths = evaluate_design(
-        model,
-        final.env_id,
-        design,
-        episodes,
-        seed=seed,
-        deterministic=deterministic,
-        normalizer=normalizer,
-        env_kwargs=RunDir(run_dir).env_kwargs(),
-    )
-    return {
-        "env_id": final.env_id,
-        "design": final.design,
-        "episodes": episodes,
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
         "timesteps_eval": int(lengths.sum()),
     }

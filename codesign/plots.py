@@ -1,8 +1,12 @@
 """Pictures of a co-design run, drawn from its run directory alone (the paper's Fig. 4).
 
-Every function takes a run directory, returns a matplotlib figure, and saves it as a PNG when
-given a path; none needs the training process. The files are read through
-:class:`~codesign.rundir.RunDir`.
+Every ``plot_*`` function takes a run directory, returns a matplotlib figure, and saves it as a
+PNG when given a path; none needs the training process. The files are read through
+:class:`~codesign.rundir.RunDir` and :mod:`codesign.episodes`.
+
+For the analysis notebook, :func:`describe` says in words what a run holds and lacks, and
+:func:`show` draws a figure or, when the run lacks what it needs, returns a :class:`Note` that
+says so: the notebook then runs top to bottom on every run.
 """
 
 from __future__ import annotations
@@ -11,7 +15,63 @@ from typing import Any
 
 import numpy as np
 
-from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
+from codesign.episodes import NO_COMPONENT, has_episodes, read_episodes
+from codesign.rundir import (
+    CHECKPOINT,
+    DESIGN_EVOLUTION,
+    DESIGN_HISTORY,
+    EPISODES,
+    FINAL,
+    HISTOGRAMS,
+    PROGRESS,
+    RunDir,
+    RunDirError,
+)
+
+#: Where the reward histograms come from: evaluation episodes of designs drawn for them
+#: (``histograms.jsonl``), or the training episodes (``episodes.csv``).
+EVALUATION, TRAINING = "evaluation", "training"
+
+
+class Note:
+    """Words about a run, in markdown: a notebook shows them as such, ``str()`` gives them.
+
+    Args:
+        text: The markdown.
+    """
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        return f"Note({self.text!r})"
+
+    def _repr_markdown_(self) -> str:
+        return self.text
+
+
+class Picture:
+    """A PNG file that a notebook shows as the picture it is (``str()`` gives its path).
+
+    Args:
+        path: The PNG.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __str__(self) -> str:
+        return self.path
+
+    def __repr__(self) -> str:
+        return f"Picture({self.path!r})"
+
+    def _repr_png_(self) -> bytes:
+        with open(self.path, "rb") as f:
+            return f.read()
 
 
 def _pyplot():
@@ -25,19 +85,80 @@ def _pyplot():
 def _save(fig, path: str | None):
     if path is not None:
         fig.savefig(path, dpi=110)
+    # Closed, so that a notebook shows the returned figure once (pyplot's inline backend would
+    # show an open one a second time) and a loop of plots keeps no figures alive; a closed
+    # figure still saves and displays.
+    _pyplot().close(fig)
     return fig
 
 
-def plot_reward_histograms(run_dir: str, path: str | None = None, bins: int = 30):
-    """The reward-histogram evolution: at each recorded point, the histogram of the episode
-    returns of designs drawn from the distribution, over training time (Fig. 4, top).
+def _histograms(run: RunDir) -> list[dict[str, Any]]:
+    return run.records(HISTOGRAMS) if run.has(HISTOGRAMS) else []
 
-    Columns are training steps, rows are returns, and the shade is the fraction of the designs.
+
+def _eval_deterministic(run: RunDir) -> bool:
+    # Directories of gym-morph 0.1.0 have no such setting: they evaluated deterministically.
+    return bool(run.config()["preset"].get("eval_deterministic", True))
+
+
+def histogram_source(run_dir: str) -> str | None:
+    """Where the run's reward histograms come from: :data:`EVALUATION` when it recorded
+    evaluation histograms, else :data:`TRAINING` when it logged training episodes, else None."""
+    run = RunDir(run_dir)
+    if _histograms(run):
+        return EVALUATION
+    if has_episodes(run):
+        return TRAINING
+    return None
+
+
+def plot_reward_histograms(
+    run_dir: str,
+    path: str | None = None,
+    bins: int = 30,
+    source: str | None = None,
+    time_bins: int = 40,
+):
+    """The reward-histogram evolution: over training time, the histogram of the returns of the
+    designs drawn from the distribution (Fig. 4, top).
+
+    Columns are training steps, rows are returns, and the shade is the fraction of the
+    episodes. By default the histograms are the run's evaluation histograms
+    (``histograms.jsonl``: designs drawn for them, one episode each, the protocol's action
+    mode); a run without them (the ``default`` preset records none) gets the training episodes
+    of ``episodes.csv`` instead, binned by step and labelled as such (their actions are
+    sampled from the policy, and each design is run once).
+
+    Args:
+        run_dir: A co-design run directory.
+        path: Where to save the PNG.
+        bins: Return bins.
+        source: :data:`EVALUATION` or :data:`TRAINING` to choose; None takes the first there.
+        time_bins: Step bins of the training episodes.
+
+    Raises:
+        RunDirError: If the run holds neither (or not the one asked for).
     """
+    source = source or histogram_source(run_dir)
+    if source == EVALUATION:
+        return _evaluation_histograms(run_dir, path, bins)
+    if source == TRAINING:
+        return _training_histograms(run_dir, path, bins, time_bins)
+    if source is not None:
+        raise ValueError(f"source={source!r}; choose {EVALUATION!r}, {TRAINING!r} or None")
+    raise RunDirError(
+        f"{run_dir} has no {HISTOGRAMS} and no {EPISODES}: the run recorded neither reward "
+        "histograms (the preset's histogram_every is 0) nor its training episodes; train with "
+        "--histogram-every N to record histograms"
+    )
+
+
+def _evaluation_histograms(run_dir: str, path: str | None, bins: int):
     plt = _pyplot()
-    records = RunDir(run_dir).records(HISTOGRAMS)
+    run = RunDir(run_dir)
+    records = _histograms(run)
     if not records:
-        raise ValueError(f"{run_dir}/{HISTOGRAMS} is empty: the run recorded no histograms")
+        raise RunDirError(f"{run_dir} has no {HISTOGRAMS} records: the run recorded none")
     returns = [np.asarray(r["returns"], dtype=float) for r in records]
     steps = np.array([r["timesteps"] for r in records], dtype=float)
     lo = min(float(r.min()) for r in returns)
@@ -56,11 +177,60 @@ def plot_reward_histograms(run_dir: str, path: str | None = None, bins: int = 30
     ax.plot(steps, [float(np.mean(r)) for r in returns], "w.-", lw=1, label="mean")
     ax.set_xlabel("training steps")
     ax.set_ylabel("episode return")
+    mode = "deterministic" if _eval_deterministic(run) else "sampled"
     ax.set_title(
-        f"Reward histograms of designs drawn from the distribution ({len(returns[0])} each)"
+        f"Reward histograms of designs drawn from the distribution ({len(returns[0])} each, "
+        f"{mode} actions)",
+        fontsize=9,
     )
     ax.legend(loc="upper left", fontsize=8)
     fig.colorbar(image, ax=ax, label="fraction of designs")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _training_histograms(run_dir: str, path: str | None, bins: int, time_bins: int):
+    plt = _pyplot()
+    episodes = read_episodes(run_dir)
+    if not len(episodes):
+        raise RunDirError(f"{run_dir}/{EPISODES} holds no finished episode yet")
+    t, returns = episodes.timestep.astype(float), episodes.returns
+    lo, hi = float(returns.min()), float(returns.max())
+    if hi <= lo:
+        hi = lo + 1.0
+    t_end = max(float(t.max()), 1.0)
+    t_edges = np.linspace(0.0, t_end, time_bins + 1)
+    r_edges = np.linspace(lo, hi, bins + 1)
+    which = np.clip(np.searchsorted(t_edges, t, side="left") - 1, 0, time_bins - 1)
+    counts = np.bincount(which, minlength=time_bins)
+    density = np.full((bins, time_bins), np.nan)
+    means = np.full(time_bins, np.nan)
+    for k in np.flatnonzero(counts):
+        r = returns[which == k]
+        density[:, k] = np.histogram(r, bins=r_edges)[0] / len(r)
+        means[k] = r.mean()
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    image = ax.imshow(
+        np.ma.masked_invalid(density),
+        origin="lower",
+        aspect="auto",
+        extent=(0.0, t_end, lo, hi),
+        cmap="viridis",
+    )
+    centres = 0.5 * (t_edges[:-1] + t_edges[1:])
+    ax.plot(centres, means, "w.-", lw=1, label="mean")
+    fixed = t[episodes.component == NO_COMPONENT]
+    if len(fixed):
+        ax.axvline(fixed.min(), color="r", ls="--", lw=0.8, label="fine-tuning (mode design)")
+    ax.set_xlabel("training steps")
+    ax.set_ylabel("episode return")
+    ax.set_title(
+        f"Reward histograms of training episodes (sampled actions): {len(episodes):,} "
+        f"episodes, {t_end / time_bins:,.0f} steps a column",
+        fontsize=9,
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    fig.colorbar(image, ax=ax, label="fraction of the column's episodes")
     fig.tight_layout()
     return _save(fig, path)
 
@@ -156,3 +326,161 @@ def run_summary(run_dir: str) -> dict[str, Any]:
     if run.is_finished:
         summary.update(run.final().to_dict())
     return summary
+
+
+def design_evolution(run_dir: str, path: str | None = None) -> str:
+    """Write the design-evolution plot (:func:`plot_design_evolution`) and return its path.
+
+    Args:
+        run_dir: A co-design run directory.
+        path: The PNG (default: ``design_evolution.png`` in the run directory).
+    """
+    path = path if path is not None else RunDir(run_dir).file(DESIGN_EVOLUTION)
+    plot_design_evolution(run_dir, path)
+    return path
+
+
+#: The figures :func:`show` draws, by name.
+FIGURES = ("reward_histograms", "design_evolution", "learning_curve")
+
+
+def _has_curve(run: RunDir) -> bool:
+    return any(r.get("rollout/ep_rew_mean") for r in run.progress())
+
+
+def missing(run_dir: str, figure: str) -> str | None:
+    """Why the run cannot draw ``figure`` (one of :data:`FIGURES`, or ``"gait"``: the final
+    design under the final policy, :mod:`codesign.render`), in words; None if it can."""
+    run = RunDir(run_dir)
+    if figure == "reward_histograms":
+        if histogram_source(run_dir) is None:
+            return (
+                f"No reward histograms: the run recorded no evaluation histograms "
+                f"(`{HISTOGRAMS}`: the preset's `histogram_every` is "
+                f"{run.config()['preset'].get('histogram_every')}) and no training episodes "
+                f"(`{EPISODES}`, which runs of gym-morph before the episode log lack). Train "
+                "with `--histogram-every N` to record histograms."
+            )
+        return None
+    if figure == "design_evolution":
+        if not run.has(DESIGN_HISTORY):
+            return (
+                f"No design evolution: the run has no `{DESIGN_HISTORY}` (it is not a "
+                "co-design run, or it was stopped before its first record)."
+            )
+        return None
+    if figure == "learning_curve":
+        if not _has_curve(run):
+            return f"No learning curve: `{PROGRESS}` holds no episode returns yet."
+        return None
+    if figure == "gait":
+        if not run.is_finished:
+            return (
+                f"No gait: the run has not finished (no `{FINAL}`), and the gait is its final "
+                "design's under its final policy; resume the run (`codesign train ... "
+                "--resume`) to finish it."
+            )
+        if not run.has_checkpoint:
+            return (
+                f"No gait: the run keeps no `{CHECKPOINT}/`, so no policy to run its final "
+                "design with."
+            )
+        return None
+    raise ValueError(f"unknown figure {figure!r}; choose one of {(*FIGURES, 'gait')}")
+
+
+def show(run_dir: str, figure: str):
+    """For a notebook: the figure ``figure`` of the run (one of :data:`FIGURES`), or a
+    :class:`Note` that says what the run lacks for it.
+
+    Raises:
+        ValueError: On an unknown figure name.
+    """
+    if figure not in FIGURES:
+        raise ValueError(f"unknown figure {figure!r}; choose one of {FIGURES}")
+    reason = missing(run_dir, figure)
+    if reason is not None:
+        return Note(reason)
+    draw = {
+        "reward_histograms": plot_reward_histograms,
+        "design_evolution": plot_design_evolution,
+        "learning_curve": plot_learning_curve,
+    }[figure]
+    return draw(run_dir)
+
+
+def describe(run_dir: str) -> Note:
+    """What the run is, what it found, and in words what it holds and lacks (a notebook's
+    header): reward histograms (evaluation ones, or the training episodes instead), the
+    design history, the learning curve, and the gait (which needs the final result and the
+    checkpoint's policy).
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a run directory.
+    """
+    run = RunDir(run_dir)
+    config = run.config()
+    preset = config["preset"]
+    lines = [
+        f"**{config['env_id']}**, seed {config['seed']}, {int(config['total_timesteps']):,} "
+        f"training steps, preset `{preset.get('name', '?')}` ({config.get('method', 'codesign')})",
+        "",
+    ]
+    if run.is_finished:
+        final = run.final()
+        text = (
+            f"Final design: return {final.return_mean:.1f} +- {final.return_std:.1f} over "
+            f"{final.eval_episodes} evaluation episodes"
+        )
+        if final.stochastic_return_mean is not None:
+            text += (
+                f" ({final.stochastic_return_mean:.1f} +- {final.stochastic_return_std:.1f} "
+                "with sampled actions)"
+            )
+        lines += [text + f", after {final.timesteps_train:,} training steps.", ""]
+        lines += ["| parameter | value |", "|---|---|"]
+        lines += [f"| `{name}` | {value:.4f} |" for name, value in final.design.items()]
+        lines.append("")
+    else:
+        lines += [
+            f"Not finished: no `{FINAL}` (the run is still going, or was stopped; resume it "
+            "with `codesign train ... --resume`).",
+            "",
+        ]
+    lines += ["What the run holds:", ""]
+    source = histogram_source(run_dir)
+    if source == EVALUATION:
+        records = _histograms(run)
+        mode = "deterministic" if _eval_deterministic(run) else "sampled"
+        lines.append(
+            f"- Reward histograms: {len(records)} evaluation samples of "
+            f"{len(records[0]['returns'])} designs each (`{HISTOGRAMS}`, {mode} actions)."
+        )
+    elif source == TRAINING:
+        episodes = read_episodes(run_dir)
+        lines.append(
+            f"- Reward histograms: no evaluation histograms (the preset's `histogram_every` is "
+            f"{preset.get('histogram_every')}), so they are drawn from the {len(episodes):,} "
+            f"training episodes of `{EPISODES}`: sampled actions, each design run once."
+        )
+    else:
+        lines.append("- " + str(missing(run_dir, "reward_histograms")))
+    if run.has(DESIGN_HISTORY):
+        history = run.records(DESIGN_HISTORY)
+        prunes = sum(1 for h in history if h["event"] == "prune")
+        lines.append(
+            f"- Design evolution: {len(history)} records of the distribution "
+            f"(`{DESIGN_HISTORY}`), {prunes} prunings."
+        )
+    else:
+        lines.append("- " + str(missing(run_dir, "design_evolution")))
+    if _has_curve(run):
+        lines.append(f"- Learning curve: SB3's `{PROGRESS}`.")
+    else:
+        lines.append("- " + str(missing(run_dir, "learning_curve")))
+    gait = missing(run_dir, "gait")
+    if gait is None:
+        lines.append(f"- Gait: the final design under the final policy (`{CHECKPOINT}/`).")
+    else:
+        lines.append(f"- {gait}")
+    return Note("\n".join(lines))

@@ -1,28 +1,24 @@
-"""Every hyperparameter, in one place: the learners, the presets and the co-design schedule.
+"""Every hyperparameter of a run, in one place: :class:`Preset`, :class:`Schedule`, :data:`PRESETS`.
 
 The co-design optimizer and the baselines import these; nothing else defines them. The
-evaluation protocol's constants live with the protocol, in :mod:`codesign.evaluation`.
-:func:`resolve_settings` is the one way a run's settings are made (a preset, overrides, or the
-settings a run directory saved).
-
-Learners (:data:`LEARNERS`, chosen by the preset field ``algo``): ``ppo`` (default), ``a2c``,
-``trpo`` and ``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq`` off-policy.
-PPO's hyperparameters are the preset's own fields (measured here, see the README); every other
-learner starts from RL Baselines3 Zoo's MuJoCo settings, as :class:`Learner` ``settings`` say
-(file and entry in ``source``), and ``algo_kwargs`` changes any of them.
+evaluation protocol's constants live with the protocol (:mod:`codesign.evaluation`), the
+learners with theirs (:mod:`codesign.learners`). :func:`resolve_settings` is the one way a run's
+settings are made (a preset, overrides, or the settings a run directory saved). A preset is
+frozen all the way down: changing a field makes a new one (:meth:`Preset.replace`).
 
 - ``paper``: the reference implementation's values (``docs/reference.md``, "PPO settings of the
   reference" and "Design distribution and its update"), made for 1e9 steps.
 - ``default``: for 1-5M steps on a small machine. It differs from ``paper`` in the PPO rollout
   and update (``n_steps`` 256, ``batch_size`` 256, ``n_epochs`` 10, constant learning rate 3e-4,
-  constant clip range, no value clipping, SB3's Adam) and in the design learning rate (1e-2):
-  see the README for the evidence.
+  constant clip range, no value clipping, SB3's Adam) and in the design learning (the step-size
+  rule, batches of 64 episodes, every component at the default body, a 20% warm-up): the
+  evidence is in ``results/design-learning/README.md``.
+- ``small``: for budgets up to 5e5 steps (the demo's); see its entry below.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import inspect
 import typing
 from collections.abc import Mapping
@@ -31,144 +27,21 @@ from typing import Any
 
 import numpy as np
 import torch
+from stable_baselines3.common.noise import NormalActionNoise
 
 from codesign.distribution import INIT_STD, AdamConfig
 from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_EPISODES, STOCHASTIC_EVAL_EPISODES
-
-
-@dataclass(frozen=True)
-class Learner:
-    """An SB3 or sb3-contrib algorithm that co-design and the baselines can train with.
-
-    Attributes:
-        name: The name ``algo`` takes (``"sac"``).
-        package: ``"stable_baselines3"`` or ``"sb3_contrib"``.
-        class_name: The algorithm's class in that package (``"SAC"``).
-        on_policy: Whether it learns from its own rollouts only (no replay buffer).
-        policy: The policy class name it is built with.
-        settings: Keyword arguments of the class beyond its own defaults. Two keys are ours:
-            ``action_noise_std`` (a Gaussian action noise of that standard deviation, for
-            TD3) and learning rates written ``"lin_X"`` (linear decay from X to 0, the Zoo's
-            notation).
-        source: Where ``settings`` come from.
-    """
-
-    name: str
-    package: str
-    class_name: str
-    on_policy: bool
-    policy: str = "MlpPolicy"
-    settings: Mapping[str, Any] = field(default_factory=dict)
-    source: str = ""
-
-    def load(self) -> type:
-        """The algorithm's class (importing sb3-contrib only when it is needed)."""
-        return getattr(importlib.import_module(self.package), self.class_name)
-
-
-#: The learner a run uses unless told otherwise.
-DEFAULT_ALGO = "ppo"
-
-#: Every learner ``algo`` can name. PPO's hyperparameters are the :class:`Preset` fields listed
-#: in :data:`PPO_FIELDS`; the others' come from RL Baselines3 Zoo (``hyperparams/*.yml``),
-#: Hopper entries where the Zoo has one.
-LEARNERS: dict[str, Learner] = {
-    learner.name: learner
-    for learner in (
-        Learner(
-            "ppo", "stable_baselines3", "PPO", on_policy=True,
-            source="the preset's fields (PPO_FIELDS); see the README for how they were chosen",
-        ),
-        Learner(
-            "a2c", "stable_baselines3", "A2C", on_policy=True,
-            settings={
-                "n_steps": 8, "gamma": 0.99, "gae_lambda": 0.9, "ent_coef": 0.0,
-                "vf_coef": 0.4, "max_grad_norm": 0.5, "use_rms_prop": True,
-                "normalize_advantage": False, "learning_rate": "lin_0.00096", "use_sde": True,
-                "policy_kwargs": {"log_std_init": -2, "ortho_init": False},
-            },
-            source="a2c.yml HopperBulletEnv-v0 (the Zoo has no MuJoCo Hopper entry for A2C), "
-            "without its TimeFeatureWrapper",
-        ),
-        Learner(
-            "trpo", "sb3_contrib", "TRPO", on_policy=True,
-            settings={
-                "n_steps": 1024, "batch_size": 128, "gamma": 0.99, "gae_lambda": 0.95,
-                "sub_sampling_factor": 1, "cg_max_steps": 25, "cg_damping": 0.1,
-                "n_critic_updates": 20, "learning_rate": 1e-3,
-            },
-            source="trpo.yml Hopper-v4",
-        ),
-        Learner(
-            "recurrent_ppo", "sb3_contrib", "RecurrentPPO", on_policy=True,
-            policy="MlpLstmPolicy",
-            settings={
-                "n_steps": 512, "batch_size": 32, "gamma": 0.999, "learning_rate": 9.80828e-05,
-                "ent_coef": 0.00229519, "clip_range": 0.2, "n_epochs": 5, "gae_lambda": 0.99,
-                "max_grad_norm": 0.7, "vf_coef": 0.835671,
-                "policy_kwargs": {
-                    "log_std_init": -2, "ortho_init": False, "activation_fn": "relu",
-                    "net_arch": {"pi": [256, 256], "vf": [256, 256]},
-                },
-            },
-            source="ppo_lstm.yml Hopper-v3",
-        ),
-        Learner(
-            "sac", "stable_baselines3", "SAC", on_policy=False,
-            settings={"learning_starts": 10_000},
-            source="sac.yml Hopper-v3 (the MuJoCo defaults: SAC's own, learning_starts 10000)",
-        ),
-        Learner(
-            "td3", "stable_baselines3", "TD3", on_policy=False,
-            settings={"learning_starts": 10_000, "action_noise_std": 0.1},
-            source="td3.yml HalfCheetah-v2, its MuJoCo entry: learning_starts 10000 and "
-            "Gaussian action noise 0.1 (not its TimeFeatureWrapper, batch of 100 and 1000-step "
-            "train_freq); TD3's own defaults otherwise",
-        ),
-        Learner(
-            "tqc", "sb3_contrib", "TQC", on_policy=False,
-            settings={"learning_starts": 10_000, "top_quantiles_to_drop_per_net": 5},
-            source="the Zoo's MuJoCo setting of SAC, which TQC extends (learning_starts "
-            "10000; the tqc.yml read lists PyBullet envs only), and top_quantiles_to_drop_per_net "
-            "5, tqc.yml HopperBulletEnv-v0's and the TQC paper's Hopper value",
-        ),
-        Learner(
-            "crossq", "sb3_contrib", "CrossQ", on_policy=False,
-            settings={
-                "buffer_size": 1_000_000, "learning_rate": 1e-3, "learning_starts": 5000,
-                "policy_delay": 3,
-                "policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}},
-            },
-            source="crossq.yml Hopper-v4 (critics of 2 x 2048: 15x TQC's time per gradient "
-            "step on a CPU, see docs/reference.md; "
-            'algo_kwargs \'{"policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [256, 256]}}}\' '
-            "is a lighter choice)",
-        ),
-    )
-}  # fmt: skip
-
-#: Every off-policy learner takes one gradient step per env step (``gradient_steps=-1`` with
-#: ``train_freq=1``: as many steps as transitions collected), the Zoo's ratio at one env, for
-#: any ``n_envs``.
-OFF_POLICY_SETTINGS: dict[str, Any] = {"train_freq": 1, "gradient_steps": -1}
-
-#: Activation functions by the name JSON and TOML can give.
-ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
-
-#: The :class:`Preset` fields that are PPO's hyperparameters: with any other ``algo`` they do
-#: not apply (that learner's go in ``algo_kwargs``), and setting one is refused.
-PPO_FIELDS = (
-    "n_steps", "batch_size", "n_epochs", "learning_rate", "lr_decay", "clip_range",
-    "clip_decay", "clip_range_vf", "ent_coef", "vf_coef", "gamma", "gae_lambda",
-    "max_grad_norm", "adam_betas", "adam_eps", "net_arch", "log_std_init",
-)  # fmt: skip
-
-
-def get_learner(name: str) -> Learner:
-    """The learner called ``name``."""
-    if name not in LEARNERS:
-        raise ValueError(f"unknown algo {name!r}; choose one of {sorted(LEARNERS)}")
-    return LEARNERS[name]
+from codesign.frozen import freeze, thaw
+from codesign.learners import (
+    ACTIVATIONS,
+    DEFAULT_ALGO,
+    OFF_POLICY_SETTINGS,
+    PPO_FIELDS,
+    Learner,
+    get_learner,
+    linear,
+    parse_schedule,
+)
 
 
 @dataclass(frozen=True)
@@ -318,6 +191,10 @@ class Preset:
     eval_deterministic: bool = EVAL_DETERMINISTIC
     stochastic_eval_episodes: int = STOCHASTIC_EVAL_EPISODES
 
+    def __post_init__(self) -> None:
+        # Frozen all the way down: a preset cannot be changed through its algo_kwargs.
+        object.__setattr__(self, "algo_kwargs", freeze(self.algo_kwargs))
+
     @property
     def learner(self) -> Learner:
         """The learner ``algo`` names."""
@@ -437,15 +314,13 @@ class Preset:
         kwargs = self._learner_settings()
         noise_std = kwargs.pop("action_noise_std", None)
         if noise_std is not None:
-            from stable_baselines3.common.noise import NormalActionNoise
-
             if action_space is None:
                 raise ValueError(f"{self.algo}'s action noise needs the env's action space")
             dim = int(np.prod(action_space.shape))
             kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), noise_std * np.ones(dim))
         lr = kwargs.get("learning_rate")
         if isinstance(lr, str):
-            kwargs["learning_rate"] = _parse_schedule(lr)
+            kwargs["learning_rate"] = parse_schedule(lr)
         policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
         if isinstance(policy_kwargs.get("activation_fn"), str):
             name = policy_kwargs["activation_fn"]
@@ -467,20 +342,20 @@ class Preset:
             base = self.ppo_kwargs()
         else:
             base = {**(OFF_POLICY_SETTINGS if not learner.on_policy else {}), **learner.settings}
-        extra = dict(self.algo_kwargs)
+        extra = thaw(self.algo_kwargs)
         policy_kwargs = {**base.get("policy_kwargs", {}), **extra.pop("policy_kwargs", {})}
-        merged = {**base, **extra}
+        merged = {**thaw(base), **extra}
         if policy_kwargs:
-            merged["policy_kwargs"] = policy_kwargs
+            merged["policy_kwargs"] = thaw(policy_kwargs)
         return merged
 
     def ppo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``stable_baselines3.PPO`` (policy ``"MlpPolicy"``)."""
-        lr: Any = _linear(self.learning_rate) if self.lr_decay else self.learning_rate
-        clip: Any = _linear(self.clip_range) if self.clip_decay else self.clip_range
+        lr: Any = linear(self.learning_rate) if self.lr_decay else self.learning_rate
+        clip: Any = linear(self.clip_range) if self.clip_decay else self.clip_range
         clip_vf: Any = self.clip_range_vf
         if clip_vf is not None and self.clip_decay:
-            clip_vf = _linear(clip_vf)
+            clip_vf = linear(clip_vf)
         arch = list(self.net_arch)
         return {
             "n_steps": self.n_steps,
@@ -505,31 +380,25 @@ class Preset:
         }
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready copy of every setting."""
-        return dataclasses.asdict(self)
+        """A JSON-ready, changeable copy of every setting."""
+        return thaw(dataclasses.asdict(self))
 
 
-def _parse_schedule(text: str) -> Any:
-    # The Zoo's "lin_X": linear from X to 0.
-    if text.startswith("lin_"):
-        try:
-            return _linear(float(text[4:]))
-        except ValueError:
-            pass
-    raise ValueError(f"learning_rate={text!r} must be a number or 'lin_X' (linear from X to 0)")
-
-
-class _linear:
-    """A picklable linear schedule from ``start`` to 0 over SB3's progress (1 -> 0)."""
-
-    def __init__(self, start: float) -> None:
-        self.start = start
-
-    def __call__(self, progress_remaining: float) -> float:
-        return self.start * progress_remaining
-
-    def __repr__(self) -> str:
-        return f"linear({self.start})"
+#: The :class:`Preset` fields of the design learning (the distribution, its updates, pruning,
+#: the reward histograms): co-design's alone; a fixed-design run ignores them.
+DESIGN_FIELDS = (
+    "n_components",
+    "init",
+    "init_std",
+    "design_optim",
+    "schedule",
+    "design_batch",
+    "design_per_rollout",
+    "prune_designs",
+    "prune_budget",
+    "histogram_designs",
+    "histogram_every",
+)
 
 
 #: The preset a run uses unless told otherwise.
@@ -560,10 +429,11 @@ PRESETS: dict[str, Preset] = {
         name="default",
         # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr), with half a
         # component's width per interval: at 1M steps a full width let single intervals carry
-        # Hopper components to the foot's bound (arm (d) against (e) in the README).
+        # Hopper components to the bound of the foot (results/design-learning/README.md, arms (d)
+        # and (e)).
         design_optim=AdamConfig(lr=None, travel=0.5),
         # Every component starts at the default design (the reference's option; it beat
-        # uniform means in the mean in a 1M-step pilot, see the README).
+        # uniform means in the mean in a 1M-step pilot, results/design-learning/README.md).
         init="default",
         # 64 episodes per update: the split-half cosine measured a signal-to-noise ratio of
         # about 0.003-0.01 per episode, so a batch of 64 points at the true gradient with a
@@ -573,12 +443,28 @@ PRESETS: dict[str, Preset] = {
         # rather than merely staying up when designs start to be scored by them (with updates
         # from 5%, the Hopper's foot went to its bound and its policy to standing still), the
         # prunings every 5% after it, and the last half to fine-tune the policy on the chosen
-        # body (see the README).
+        # body (results/design-learning/README.md).
         schedule=Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5),
         # Pruning scaled to 2% of the budget; no reward histograms (turn them on for analysis).
         prune_designs=None,
         prune_budget=0.02,
         histogram_designs=100,
+        histogram_every=0,
+    ),
+    "small": Preset(
+        name="small",
+        # For budgets up to 5e5 steps (the demo's 4e5): a policy of 2 x 64 (a quarter of the
+        # default's update cost per step, and at these budgets it learned faster), the mixture
+        # spread over the bounds and moved early (a 5% warm-up, prunings at 10-15-20%) with a
+        # component's full width per interval, and the last half to fine-tune on the chosen
+        # body. Measured on the Hopper: results/demo/README.md.
+        net_arch=(64, 64),
+        init="uniform",
+        design_optim=AdamConfig(lr=None, travel=1.0),
+        design_batch=16,
+        schedule=Schedule(warmup=0.05, prune_at=(0.1, 0.15, 0.2), finetune=0.5),
+        prune_designs=None,
+        prune_budget=0.03,
         histogram_every=0,
     ),
 }

@@ -1,14 +1,21 @@
-"""The co-design callback with PPO, on a toy env whose best design is known."""
+"""The co-design callback with PPO, on a toy env whose best design is known: the mixture's
+movement, pruning, design batches, the step-size rule, seeds and scores."""
 
 import json
 import os
 
 import numpy as np
 import pytest
+from stable_baselines3.common.callbacks import BaseCallback
 
 import codesign
-from codesign.distribution import DesignDistribution
-from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST
+from codesign.callback import CoDesignCallback
+from codesign.distribution import AdamConfig, DesignDistribution
+from codesign.evaluation import FINAL_SEEDS, SELECTION_SEEDS
+from codesign.presets import get_preset, resolve_settings
+from codesign.rundir import DESIGN_HISTORY, RunDir
+from tests.codesign import toy
+from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST, Interrupt
 
 
 @pytest.fixture(scope="module")
@@ -83,3 +90,167 @@ def test_subproc_vec_env_reaches_every_env_and_learns(tmp_path):
     assert len(updates) >= 20 and all(h["batch"] > 0 for h in updates)
     assert [sum(h["alive"]) for h in history if h["event"] == "prune"] == [1]
     assert result.timesteps_train == 8192
+
+
+def test_the_callback_reads_its_settings_from_a_preset():
+    dist = DesignDistribution(SPACE.dim, 2, rng=np.random.default_rng(0))
+    plain = CoDesignCallback(dist, SPACE, 10_000, lambda: None)
+    default = get_preset("default")
+    assert plain.settings == default
+    assert (plain.schedule, plain.design_batch, plain.prune_budget) == (
+        default.schedule, default.design_batch, default.prune_budget,
+    )  # fmt: skip
+    assert plain.optimizer.config == default.design_optim
+    mine = resolve_settings("paper", design_batch=7, histogram_every=500)
+    cd = CoDesignCallback(dist, SPACE, 10_000, lambda: None, settings=mine)
+    assert (cd.design_batch, cd.histogram_every, cd.design_per_rollout) == (7, 500, True)
+    assert cd.optimizer.config == mine.design_optim and cd.next_histogram == 0
+
+
+# Toy-env sizes: 4 envs whose 8-step episodes all end together, every 32 steps.
+SIZE = dict(n_envs=4, n_steps=64, batch_size=128, n_epochs=2, eval_episodes=4)
+BATCH = dict(
+    SIZE,
+    design_batch=10,
+    n_components=4,
+    init="uniform",
+    prune_designs=4,
+    stochastic_eval_episodes=4,
+    schedule={"warmup": 0.1, "prune_at": (0.3, 0.5), "finetune": 0.2},
+)
+T = 16384
+
+
+class Spy(BaseCallback):
+    """Keeps the co-design callback, to read its counters after training."""
+
+    def __init__(self, cd):
+        super().__init__()
+        self.cd = cd
+
+    def _on_step(self):
+        return True
+
+
+def design_phase_episodes(total, schedule):
+    # Episodes end at multiples of 32 steps, 4 at a time; the design phase is [a, b).
+    a, b = schedule["warmup"] * total, (1 - schedule["finetune"]) * total
+    per = BATCH["n_envs"] * LENGTH
+    return BATCH["n_envs"] * sum(1 for t in range(per, total + 1, per) if a <= t < b)
+
+
+def train(out, extra=(), **kwargs):
+    spies = []
+
+    def spy(cd):
+        spies.append(Spy(cd))
+        return [spies[-1], *extra]
+
+    result = codesign.train(ENV_ID, T, seed=0, out=out, callbacks=spy, **{**BATCH, **kwargs})
+    return result, spies[-1].cd
+
+
+def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(tmp_path):
+    _, cd = train(str(tmp_path / "run"))
+    updates = [
+        h for h in RunDir(tmp_path / "run").records(DESIGN_HISTORY) if h["event"] == "update"
+    ]
+    # 4 episodes end together: a batch of 10 is complete at the third group, 12 episodes (fewer
+    # right after a pruning, when some pending ones came from a pruned component).
+    assert updates and all(10 <= h["episodes"] <= 12 for h in updates)
+    assert sum(h["episodes"] == 12 for h in updates) >= len(updates) - 2
+    gaps = np.diff([h["timesteps"] for h in updates])
+    assert np.median(gaps) == 3 * BATCH["n_envs"] * LENGTH
+    expected = design_phase_episodes(T, BATCH["schedule"])
+    assert cd.episodes_collected == expected
+    assert cd.episodes_used + cd.episodes_dropped == expected  # none pending after fine-tuning
+    assert cd.episodes_dropped > 0  # those of pruned components, and the last partial batch
+    assert sum(h["episodes"] for h in updates) == cd.episodes_used
+
+
+def test_pending_episodes_survive_a_checkpoint_and_a_resume(tmp_path):
+    out = str(tmp_path / "run")
+    with pytest.raises(KeyboardInterrupt):
+        train(out, checkpoint_every=1024, extra=[Interrupt(6500)])
+    with open(tmp_path / "run" / "checkpoint" / "state.json") as f:
+        saved = json.load(f)
+    # Saved as at the start of the interrupted rollout, with the episodes pending then.
+    assert saved["num_timesteps"] == 6400
+    state = saved["callback"]
+    pending = len(state["episodes"])
+    assert 0 < pending < BATCH["design_batch"]
+    assert (
+        state["episodes_collected"] == state["episodes_used"] + state["episodes_dropped"] + pending
+    )
+    result, cd = train(out, resume=True)
+    assert result.timesteps_train == T
+    expected = design_phase_episodes(T, BATCH["schedule"])
+    assert cd.episodes_collected == expected  # none lost, none counted twice
+    assert cd.episodes_used + cd.episodes_dropped == expected
+
+
+def test_the_toy_optimum_is_reached_at_the_default_preset_in_100k_steps():
+    # Only the budget and the sizes of the toy env change: the step-size rule, the batch size,
+    # the schedule and the budget-scaled pruning are the default preset's.
+    result = codesign.train(ENV_ID, 100_000, seed=0, stochastic_eval_episodes=4, **SIZE)
+    final = SPACE.normalize(np.array([result.design[n] for n in SPACE.names]))
+    assert np.linalg.norm(final - U_BEST) < 0.15
+
+
+def test_final_scores_use_seeds_no_choice_used_and_report_both_action_modes(tmp_path):
+    toy.RESET_SEEDS.clear()
+    result, cd = train(str(tmp_path / "run"))
+    final_episodes = BATCH["eval_episodes"] + BATCH["stochastic_eval_episodes"]
+    training = BATCH["n_envs"]  # the training envs are seeded once, at the first reset
+    chosen, final = toy.RESET_SEEDS[training:-final_episodes], toy.RESET_SEEDS[-final_episodes:]
+    assert len(chosen) == 6 * BATCH["prune_designs"]  # 4 + 2 components scored
+    assert all(s in SELECTION_SEEDS for s in chosen) and all(s in FINAL_SEEDS for s in final)
+    record = RunDir(tmp_path / "run").final().to_dict()
+    assert np.isfinite(record["return_mean"]) and np.isfinite(record["stochastic_return_mean"])
+    assert record["return_std"] >= 0 and record["stochastic_return_std"] >= 0
+
+
+def test_the_step_size_rule_lets_a_mean_travel_its_width_per_interval():
+    dist = DesignDistribution(2, 2, rng=np.random.default_rng(0))
+    settings = resolve_settings(
+        "default",
+        schedule={"warmup": 0.1, "prune_at": (0.5,), "finetune": 0.2},
+        design_optim={"lr": None, "travel": 1.0},
+    )
+    cd = CoDesignCallback(dist, SPACE, 10_000, lambda: None, settings=settings)
+    # One update every 100 steps from the end of warm-up (1000) to the pruning (5000): 40.
+    cd.num_timesteps = 1100
+    lr = cd.design_lr()
+    assert lr * 40 == pytest.approx(np.mean(dist.stds), rel=1e-9)
+    # Twice the travel, twice the rate; a fixed rate stays fixed.
+    cd.optimizer.config = AdamConfig(lr=None, travel=2.0)
+    assert cd.design_lr() == pytest.approx(2 * lr)
+    cd.optimizer.config = AdamConfig(lr=0.01, linear_decay=False)
+    assert cd.design_lr() == 0.01
+
+
+def test_the_reference_batches_hold_one_design_per_env_per_rollout(tmp_path):
+    result, cd = train(
+        str(tmp_path / "run"), design_per_rollout=True, design_batch=1, prune_designs=2
+    )
+    updates = [
+        h for h in RunDir(tmp_path / "run").records(DESIGN_HISTORY) if h["event"] == "update"
+    ]
+    # A 64-step rollout of 4 envs: 4 designs of 2 episodes each (8 episodes end per rollout).
+    assert updates and all(h["batch"] <= BATCH["n_envs"] for h in updates)
+    assert max(h["batch"] for h in updates) == BATCH["n_envs"]
+    assert result.timesteps_train == T
+
+
+def test_the_mixtures_initial_width_is_a_setting(tmp_path):
+    class First(Spy):
+        def _on_training_start(self):
+            self.stds = self.cd.distribution.stds.copy()
+
+    spies = []
+    codesign.train(
+        ENV_ID, 2048, seed=0, out=str(tmp_path / "run"), init_std=0.2,
+        callbacks=lambda cd: spies.append(First(cd)) or spies, **SIZE,
+    )  # fmt: skip
+    np.testing.assert_allclose(spies[0].stds, 0.2, rtol=1e-12)
+    assert RunDir(tmp_path / "run").config()["preset"]["init_std"] == 0.2

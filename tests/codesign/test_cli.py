@@ -7,7 +7,8 @@ import pytest
 
 import codesign
 from codesign import cli
-from codesign.rundir import FINAL_KEYS, RunDir
+from codesign.record import FINAL_KEYS
+from codesign.rundir import RunDir
 from tests.codesign.toy import ENV_ID, TOTAL, TOY, Interrupt
 
 
@@ -156,3 +157,28 @@ def test_a_resumed_run_refuses_other_settings(tmp_path):
     with pytest.raises(ValueError, match=r"\['n_steps'\] differ"):
         codesign.train(ENV_ID, TOTAL, out=out, resume=True, n_steps=32)
     assert not os.path.exists(os.path.join(out, "final.json"))
+
+
+def test_a_bad_json_flag_shows_an_object_as_its_example(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(
+            [
+                "train",
+                "MorphHopper-v0",
+                "--timesteps",
+                "1e5",
+                "--out",
+                "x",
+                "--algo-kwargs",
+                "{lr: 1}",
+            ]
+        )
+    err = capsys.readouterr().err
+    assert "argument --algo-kwargs" in err and '{"learning_starts": 1000}' in err
+    assert (
+        cli.main(
+            ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", "x", "--algo-kwargs", "[1]"]
+        )
+        == 2
+    )
+    assert 'must be a mapping such as {"learning_starts": 1000}' in capsys.readouterr().err

@@ -10,11 +10,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import codesign
 from codesign import cli
 from codesign.callback import learner_optimizers
+from codesign.checkpoint import load_checkpoint
 from codesign.envs import DesignVecNormalize, check_design_env, make_vec_env
 from codesign.evaluation import EpisodeRunner, policy_actor
-from codesign.presets import LEARNERS, resolve_settings
+from codesign.learners import LEARNERS
+from codesign.lifecycle import build_model
+from codesign.presets import resolve_settings
 from codesign.rundir import DESIGN_HISTORY, RunDir
-from codesign.training import build_model
 from tests.codesign.toy import ENV_ID, SPACE, TOY, U_BEST, Interrupt
 
 #: Small networks and short rollouts per learner, so that a run takes seconds.
@@ -56,7 +58,7 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
     assert 0 < saved <= 5000
     off_policy = not LEARNERS[algo].on_policy
     assert os.path.exists(os.path.join(run.checkpoint_dir, "replay_buffer.pkl")) == off_policy
-    model, venv, _ = run.load_checkpoint(make_vec_env(ENV_ID, 4, vec="dummy"))
+    model, venv, _ = load_checkpoint(run, make_vec_env(ENV_ID, 4, vec="dummy"))
     assert type(model).__name__ == LEARNERS[algo].class_name
     # The design part of the observation stays raw for every learner.
     assert isinstance(venv, DesignVecNormalize) and venv.design_dim == SPACE.dim

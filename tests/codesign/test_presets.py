@@ -1,7 +1,11 @@
 """Presets and the schedule: one source of truth, validated before any training."""
 
+import dataclasses
+import pickle
+
 import pytest
 
+from codesign.learners import LEARNERS
 from codesign.presets import PRESETS, Schedule, get_preset
 
 
@@ -99,3 +103,29 @@ def test_a_saved_preset_reads_back_as_itself():
         resolve_settings("default", schedule={"warmpu": 0.2})
     with pytest.raises(ValueError, match="n_envs=0"):
         resolve_settings("default", n_envs=0)
+
+
+def test_presets_cannot_be_changed_through_any_reference():
+    default = get_preset("default")
+    before = default.to_dict()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        default.n_steps = 1  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        default.design_optim.lr = 1.0  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        default.schedule.warmup = 0.9  # type: ignore[misc]
+    custom = default.replace(algo_kwargs={"policy_kwargs": {"net_arch": [64, 64]}})
+    with pytest.raises(TypeError, match="read-only"):
+        custom.algo_kwargs["seed"] = 1
+    with pytest.raises(TypeError, match="read-only"):
+        custom.algo_kwargs["policy_kwargs"]["net_arch"].append(32)
+    with pytest.raises(TypeError, match="read-only"):
+        LEARNERS["sac"].settings["learning_starts"] = 0
+    assert get_preset("default").to_dict() == before
+    # What a learner is given is a plain copy: changing it changes no preset.
+    kwargs = custom.learner_kwargs()
+    kwargs["policy_kwargs"]["net_arch"].append(32)
+    assert custom.algo_kwargs["policy_kwargs"]["net_arch"] == [64, 64]
+    # A frozen preset still pickles (executors send settings to other processes) and reads back.
+    assert pickle.loads(pickle.dumps(custom)) == custom
+    assert type(custom.to_dict()["algo_kwargs"]) is dict

@@ -1,21 +1,76 @@
-"""Env keywords: recorded with a run and used by every env it makes, and refused when wrong."""
+"""The training envs of a run (codesign/envs.py): the vector envs, which all give the same run,
+and env keywords, recorded with a run, used by every env it makes and refused when wrong."""
 
 import json
 import os
 import shutil
 
 import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import codesign
-from baselines import cli as baselines_cli
 from codesign import cli
-from codesign.envs import check_design_env
-from codesign.evaluation import evaluate
+from codesign.envs import DEFAULT_VEC, VECS, check_design_env, make_vec_env, resolve_vec
+from codesign.reevaluation import evaluate
 from codesign.rundir import RunDir
+from gym_morph.vector.sb3 import MorphVecEnv
 from tests.codesign import toy
+from tests.codesign.conftest import LEGACY
 from tests.codesign.toy import ENV_ID, TOY
+from tests.codesign.toy import ENV_ID as TOY_ID
 
-LEGACY = os.path.join(os.path.dirname(__file__), "..", "data", "run_v0_1_0")
+#: A tiny co-design run: 2 envs of 64-step rollouts, a design update per 4 episodes, pruning.
+TINY = dict(
+    n_envs=2,
+    n_steps=64,
+    batch_size=64,
+    n_epochs=2,
+    design_batch=4,
+    prune_designs=2,
+    histogram_every=0,
+    eval_episodes=2,
+    stochastic_eval_episodes=0,
+)
+TOTAL = 2560
+
+
+def without_wall_time(result):
+    record = result.to_dict()
+    record.pop("wall_time_s")
+    record.pop("run_dir", None)
+    return record
+
+
+def test_the_default_is_batch_where_it_can_run_the_env():
+    assert VECS["batch"] is MorphVecEnv and DEFAULT_VEC == "auto"
+    assert resolve_vec("MorphAnt-Incline-v0", "auto") == "batch"
+    assert resolve_vec(TOY_ID, "auto") == "dummy"
+    assert resolve_vec(TOY_ID, "subproc") == "subproc"
+    venv = make_vec_env("MorphWalker-v0", 2, seed=0)
+    assert isinstance(venv, MorphVecEnv) and venv.num_envs == 2
+    venv.close()
+    assert isinstance(make_vec_env(TOY_ID, 2), DummyVecEnv)
+    with pytest.raises(ValueError, match="DummyVecEnv"):
+        make_vec_env(TOY_ID, 2, vec="batch")
+    with pytest.raises(ValueError, match="'auto' or one of"):
+        make_vec_env(TOY_ID, 2, vec="threads")
+
+
+def test_codesign_on_batch_is_the_run_on_dummy(tmp_path):
+    dummy = codesign.train("MorphHopper-v0", TOTAL, seed=4, vec="dummy", **TINY)
+    out = str(tmp_path / "batch")
+    argv = ["train", "MorphHopper-v0", "--timesteps", str(TOTAL), "--seed", "4", "--out", out]
+    argv += ["--vec", "batch"]
+    for key, value in TINY.items():
+        argv += [f"--{key.replace('_', '-')}", str(value)]
+    assert cli.main(argv) == 0
+    with open(f"{out}/config.json") as f:
+        assert json.load(f)["vec"] == "batch"
+    with open(f"{out}/final.json") as f:
+        batch = json.load(f)
+    batch.pop("wall_time_s"), batch.pop("run_dir", None)
+    assert batch == without_wall_time(dummy)
+    assert dummy.timesteps_train == TOTAL
 
 
 def test_env_kwargs_reach_every_env_of_a_run_and_a_resume_keeps_them(tmp_path):
@@ -41,16 +96,6 @@ def test_env_kwargs_reach_every_env_of_a_run_and_a_resume_keeps_them(tmp_path):
 
 
 def test_the_commands_take_env_kwargs_and_refuse_bad_ones(tmp_path, capsys):
-    out = str(tmp_path / "default")
-    args = ["default", "MorphHopper-v0", "--timesteps", "1024", "--out", out]
-    small = ["--n-envs", "2", "--eval-episodes", "2", "--stochastic-eval-episodes", "0"]
-    assert baselines_cli.main([*args, *small, "--env-kwargs", '{"healthy_reward": 0.5}']) == 0
-    assert RunDir(out).env_kwargs() == {"healthy_reward": 0.5}
-    trial = RunDir(out).trial("t000")
-    assert trial.config()["env_kwargs"] == {"healthy_reward": 0.5}
-    assert json.loads(open(os.path.join(out, "sweep.json")).read())["env_kwargs"] == {
-        "healthy_reward": 0.5
-    }
     for bad, words in (
         ('{"foo": 1}', ["refuses env_kwargs={'foo': 1}", "unexpected keyword argument 'foo'"]),
         ('{"design": [0.5]}', ["cannot set ['design']", "the body is what the method chooses"]),
@@ -74,5 +119,4 @@ def test_directories_of_older_versions_mean_no_env_kwargs(tmp_path):
     copy = tmp_path / "legacy"
     shutil.copytree(LEGACY, copy)
     assert RunDir(copy / "codesign_run").env_kwargs() == {}
-    assert RunDir(copy / "default_sweep").env_kwargs() == {}
     assert check_design_env("MorphHopper-v0", {"healthy_reward": 0.5}).dim == 8

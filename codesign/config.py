@@ -1,0 +1,77 @@
+"""A run's ``config.json``: what it is, every setting, and the versions it ran on."""
+
+from __future__ import annotations
+
+import platform
+import sys
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import stable_baselines3
+import torch
+
+import gym_morph
+
+#: The run-directory format. Directories written before the field existed (gym-morph 0.1.0)
+#: have the same files and read as format 1.
+FORMAT_VERSION = 1
+
+
+def versions() -> dict[str, str]:
+    """Versions of everything that changes results (MuJoCo's numerics differ across versions)."""
+    return {
+        "gym_morph": gym_morph.__version__,
+        "gymnasium": gym.__version__,
+        "mujoco": mujoco.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def make_config(
+    env_id: str,
+    method: str,
+    seed: int,
+    total_timesteps: int,
+    settings: Any,
+    space: gym_morph.DesignSpace,
+    command: list[str] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The ``config.json`` of a run: what it is, its settings, and what it ran on.
+
+    Args:
+        env_id: The Gymnasium id.
+        method: The method (``codesign``, ``default``, ...).
+        seed: The run's seed.
+        total_timesteps: The training budget.
+        settings: The :class:`~codesign.presets.Preset` used.
+        space: The env's design space (recorded so that plots need no env).
+        command: The command line (default ``sys.argv``).
+        env_kwargs: The env's keywords, used by every env of the run (training, evaluation,
+            rendering); ``{}`` when none.
+        **extra: Method-specific settings (the co-design runner's ``vec``, a trial's design).
+    """
+    return {
+        "format": FORMAT_VERSION,
+        "env_id": env_id,
+        "method": method,
+        "total_timesteps": int(total_timesteps),
+        "seed": int(seed),
+        "env_kwargs": dict(env_kwargs or {}),
+        **extra,
+        "preset": settings.to_dict(),
+        "design_space": {
+            "names": list(space.names),
+            "default": space.default.tolist(),
+            "low": space.low.tolist(),
+            "high": space.high.tolist(),
+        },
+        "versions": versions(),
+        "command": list(command) if command is not None else list(sys.argv),
+    }

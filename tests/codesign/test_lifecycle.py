@@ -1,0 +1,64 @@
+"""One run lifecycle for co-design and fixed-design runs: resume, restart in place, the record."""
+
+import os
+
+import pytest
+
+from codesign import lifecycle
+from codesign.record import FINAL_KEYS
+from codesign.rundir import RunDir
+from tests.codesign.toy import ENV_ID, Interrupt
+
+#: PPO sizes of the fixed-design toy runs here: 256-step rollouts, 4-episode scores.
+SIZES = dict(n_envs=4, n_steps=64, batch_size=128, n_epochs=2, eval_episodes=4)
+DESIGN = {"width": 0.7, "height": 0.2}
+TOTAL = 2048
+
+
+def _fixed(out, design=DESIGN, callbacks=None):
+    """A fixed-design run of the lifecycle, as ``baselines.trainer.train_fixed_design`` makes it
+    (an unfinished run of the same settings in ``out`` continues)."""
+    setup = lifecycle.resolve(
+        ENV_ID, TOTAL, 0, out, "default", SIZES, "dummy", "auto", 256, 2, method="default",
+        design=design,
+    )  # fmt: skip
+    return lifecycle.run(setup, callbacks=callbacks, logs=("csv",))
+
+
+def _interrupted(out, at):
+    """A fixed-design run stopped by Ctrl-C at step ``at`` (it writes a checkpoint)."""
+    with pytest.raises(KeyboardInterrupt):
+        _fixed(out, callbacks=lambda _: [Interrupt(at)])
+
+
+def test_a_killed_fixed_design_run_continues_from_its_checkpoint(tmp_path):
+    out = str(tmp_path / "run")
+    _interrupted(out, 1000)
+    run = RunDir(out)
+    assert run.has_checkpoint and not run.is_finished
+    result = _fixed(out)
+    assert result.timesteps_train == TOTAL
+    assert run.has("progress.0.csv")  # the part of the first attempt, kept: it resumed
+    steps = [int(r["time/total_timesteps"]) for r in run.progress()]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)  # no step trained twice
+    assert tuple(run.final().to_dict())[: len(FINAL_KEYS)] == FINAL_KEYS
+
+
+def test_another_unfinished_run_in_the_directory_starts_again_from_scratch(tmp_path):
+    out = str(tmp_path / "run")
+    _interrupted(out, 1000)
+    other = {"width": 0.3, "height": 0.8}
+    result = _fixed(out, design=other)
+    run = RunDir(out)
+    assert result.design == pytest.approx(other) and run.config()["design"] == other
+    assert not run.has("progress.0.csv")  # nothing of the other run's attempt is kept
+    assert int(run.progress()[0]["time/total_timesteps"]) <= SIZES["n_envs"] * SIZES["n_steps"]
+
+
+def test_a_codesign_directory_is_never_overwritten(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "note.txt").write_text("mine")
+    with pytest.raises(ValueError, match="already exists"):
+        lifecycle.resolve(ENV_ID, TOTAL, 0, str(out), "default", SIZES, "dummy", False, None, 2)
+    assert os.listdir(out) == ["note.txt"]
