@@ -7,13 +7,17 @@ local processes or a Ray cluster::
     from baselines import run_baseline
     final = run_baseline("random", "MorphHopper-v0", timesteps=2_000_000, seed=0, out="runs/rnd")
 
-Also: :func:`retrain` (the learner from scratch on the design another run found) and studies
-(:mod:`baselines.study`: many runs from a TOML spec, and their statistics).
+Also: :func:`retrain` (the learner from scratch on the design another run found), comparisons
+of runs (:mod:`baselines.compare`, :mod:`baselines.plots`) and studies (many runs from a TOML
+spec, :mod:`baselines.spec`, :mod:`baselines.study`, and their report, :mod:`baselines.report`).
 """
 
-from baselines.compare import load_runs, markdown_table, plot
+from baselines.compare import load_runs, markdown_table
 from baselines.executors import LocalExecutor, RayExecutor, SerialExecutor, make_executor
-from baselines.study import parse_spec, report, run_study
+from baselines.plots import plot
+from baselines.report import export, write_report
+from baselines.spec import SpecError, StudySpec, load_spec, parse_spec
+from baselines.study import run_study
 from baselines.sweep import RANDOM_BUDGET_FACTOR, Sweep, run_baseline, train_trial
 from baselines.trainer import retrain, train_fixed_design
 
@@ -22,16 +26,20 @@ __all__ = [
     "RANDOM_BUDGET_FACTOR",
     "RayExecutor",
     "SerialExecutor",
+    "SpecError",
+    "StudySpec",
     "Sweep",
+    "export",
     "load_runs",
+    "load_spec",
     "make_executor",
     "markdown_table",
     "parse_spec",
     "plot",
-    "train_trial",
-    "report",
     "retrain",
     "run_baseline",
     "run_study",
     "train_fixed_design",
+    "train_trial",
+    "write_report",
 ]

@@ -6,6 +6,7 @@
               [--workers N] [--executor local|ray] [--address ADDR] [--preset NAME]
               [--design-timesteps N] [--total-timesteps N] [--env-kwargs JSON]
               [--n-envs N] [--eval-episodes N] ...
+    baselines default ENV_ID --design thigh_length=0.5,foot_length=0.3 ...   (a chosen body)
     baselines retrain RUN_DIR --timesteps T --seed S --out DIR [--preset NAME] [--env-kwargs JSON]
     baselines compare RUN_DIR... [--plot fig3.png]
     baselines study run SPEC.toml --out DIR [--executor local|ray] [--workers N] [--address A]
@@ -13,17 +14,41 @@
     baselines study report DIR [--export RESULTS_DIR]
 
 The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
-``codesign train``, made from the :class:`~codesign.presets.Preset` fields.
+``codesign train``, made from the :class:`~codesign.presets.Preset` fields; the fixed-design
+commands leave out the design-learning ones (:data:`~codesign.presets.DESIGN_FIELDS`), which do
+nothing there.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+from tqdm import tqdm
+
+from baselines import study
+from baselines.compare import (
+    comparisons_table,
+    load_runs,
+    markdown_table,
+    methods_table,
+    statistics,
+    tests_note,
+)
+from baselines.executors import make_executor
+from baselines.plots import plot
+from baselines.report import export, write_report
+from baselines.spec import load_spec
+from baselines.studydir import STUDY_SPEC
+from baselines.sweep import run_baseline
+from baselines.trainer import retrain
 from codesign.cli import _timesteps, add_env_kwargs_argument, add_preset_arguments, preset_overrides
-from codesign.presets import DEFAULT_PRESET, PRESETS
+from codesign.envs import check_design_env
+from codesign.presets import DEFAULT_PRESET, DESIGN_FIELDS, PRESETS
+from gym_morph import DesignSpace
 
 STUDY_HELP = """\
 A study spec is TOML:
@@ -49,6 +74,81 @@ Running the same command again continues a killed study. The exit status is 1 wh
 failed or was skipped (the study went on without it), 2 when the spec is wrong.
 """
 
+DESIGN_HELP = (
+    "train on this body instead of the default one (the run's method is then `fixed`): "
+    "NAME=METRES,... sets some parameters (the others keep their default), e.g. "
+    "thigh_length=0.5,foot_length=0.3; u:V,V,... gives every parameter, in order, as a "
+    "normalized value in [-1, 1] (-1 the lower bound, 0 the default of the Morph envs, +1 the "
+    "upper). An error lists the env's parameters and bounds"
+)
+
+
+def _design(text: str) -> tuple[str, object]:
+    """``--design``'s syntax: ``("metres", {name: value})`` or ``("u", [values])``."""
+    usage = (
+        "--design takes NAME=METRES,... (e.g. thigh_length=0.5,foot_length=0.3) or u:V,V,... "
+        f"(a value in [-1, 1] per parameter, in order); got {text!r}"
+    )
+    text = text.strip()
+    try:
+        if text.startswith("u:"):
+            values = [float(v) for v in text[2:].split(",")]
+            return "u", values
+        if "=" not in text:
+            # Bare numbers could be metres or normalized values (a Hopper's metres all lie in
+            # [-1, 1]): the prefix says which.
+            raise argparse.ArgumentTypeError(
+                f"--design {text!r}: say what the numbers are: u:{text} for normalized values "
+                "in [-1, 1], or NAME=METRES,... for values in metres"
+            )
+        pairs = [item.split("=") for item in text.split(",")]
+        if not pairs or any(len(p) != 2 or not p[0].strip() for p in pairs):
+            raise ValueError
+        names = [p[0].strip() for p in pairs]
+        if len(set(names)) != len(names):
+            raise argparse.ArgumentTypeError(f"--design names a parameter twice: {text!r}")
+        return "metres", {p[0].strip(): float(p[1]) for p in pairs}
+    except ValueError:
+        raise argparse.ArgumentTypeError(usage) from None
+
+
+def _bounds(space: DesignSpace) -> str:
+    rows = zip(space.names, space.units, space.default, space.low, space.high)
+    return "; ".join(
+        f"{n} in [{lo:.4g}, {hi:.4g}] {unit} (default {d:.4g})" for n, unit, d, lo, hi in rows
+    )
+
+
+def design_of(given: tuple[str, object], space: DesignSpace, env_id: str) -> np.ndarray:
+    """The body ``--design`` gives, checked by the env's design space (physical units).
+
+    Raises:
+        ValueError: On an unknown name, a value outside its bounds or a vector of the wrong
+            length; the message lists the env's parameters and bounds.
+    """
+    kind, values = given
+    valid = f"{env_id}'s parameters: {_bounds(space)}"
+    if kind == "u":
+        u = np.asarray(values, dtype=np.float64)
+        if u.shape != (space.dim,):
+            raise ValueError(
+                f"--design u:... has {u.size} value(s); {env_id} has {space.dim} parameters, "
+                f"in this order: {', '.join(space.names)}"
+            )
+        outside = [f"{space.names[i]}: u={u[i]:g}" for i in np.flatnonzero(np.abs(u) > 1)]
+        if outside:
+            raise ValueError(
+                f"--design u:... must lie in [-1, 1] (the bounds); {', '.join(outside)} do not. "
+                + valid
+            )
+        return space.validate(space.denormalize(u))
+    try:
+        return space.validate(values)
+    except KeyError as err:
+        raise ValueError(f"--design: {err.args[0]}. {valid}") from None
+    except ValueError as err:
+        raise ValueError(f"--design: {err}. {valid}") from None
+
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="baselines", description="The paper's baselines.")
@@ -69,7 +169,10 @@ def _parser() -> argparse.ArgumentParser:
         )
         _add_executor_arguments(p)
         p.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-        if method != "default":
+        if method == "default":
+            p.add_argument("--design", type=_design, default=None, metavar="DESIGN",
+                           help=DESIGN_HELP)  # fmt: skip
+        else:
             p.add_argument(
                 "--design-timesteps",
                 type=_timesteps,
@@ -83,7 +186,7 @@ def _parser() -> argparse.ArgumentParser:
                 help="steps of the sweep (default 3 T for random, T for bayesopt)",
             )
         add_env_kwargs_argument(p)
-        add_preset_arguments(p)
+        add_preset_arguments(p, exclude=DESIGN_FIELDS)
     r = sub.add_parser(
         "retrain",
         help="the learner from scratch on the final design of a run (co-design's or a baseline's)",
@@ -99,8 +202,15 @@ def _parser() -> argparse.ArgumentParser:
         help="start from this preset instead of RUN_DIR's settings",
     )
     add_env_kwargs_argument(r)
-    add_preset_arguments(r)
-    c = sub.add_parser("compare", help="table and plot of finished runs")
+    add_preset_arguments(r, exclude=DESIGN_FIELDS)
+    c = sub.add_parser(
+        "compare",
+        help="table of finished runs, per-method means and tests, and a plot",
+        description="One row per run; per env and method the mean final return over seeds with "
+        "a bootstrap interval; each method against each later one (codesign, retrain, default, "
+        "random, bayesopt, then others), one-sided Welch and Mann-Whitney tests, "
+        "Holm-corrected over the comparisons printed. The statistics of a study's report.",
+    )
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--plot", default=None, help="write the Fig. 3-like plot to this PNG")
     s = sub.add_parser("study", help="a whole study from a TOML spec, and its report")
@@ -117,7 +227,13 @@ def _parser() -> argparse.ArgumentParser:
     sr.add_argument(
         "--dry-run", action="store_true", help="check the spec and show the runs; run nothing"
     )
-    sp = study.add_parser("report", help="summary.md and figures of a study's finished runs")
+    sp = study.add_parser(
+        "report",
+        help="summary.md and figures of a study's finished runs",
+        description="Write summary.md and the figures from the finished runs (a study in "
+        "progress too). A run whose final.json is damaged is named in summary.md and left out "
+        "of its numbers; the exit status is then 1, and the error says how to fix it.",
+    )
     sp.add_argument("study_dir")
     sp.add_argument(
         "--export",
@@ -140,30 +256,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     command = ["baselines", *(argv if argv is not None else sys.argv[1:])]
     if args.command == "compare":
-        from baselines.compare import load_runs, markdown_table, plot
-
-        try:
-            runs = load_runs(args.run_dirs)
-        except ValueError as err:
-            print(f"baselines compare: error: {err}", file=sys.stderr)
-            return 2
-        print(markdown_table(runs))
-        if args.plot:
-            plot(runs, args.plot)
-            print(f"\nplot: {args.plot}")
-        return 0
+        return _compare(args)
     if args.command == "study":
         return _study(args, command)
     if args.command == "retrain":
         return _retrain(args, command)
-
-    from baselines.executors import make_executor
-    from baselines.sweep import run_baseline
-
     try:
+        method, design = args.command, None
+        if getattr(args, "design", None) is not None:
+            space = check_design_env(args.env_id, args.env_kwargs)
+            method, design = "fixed", design_of(args.design, space, args.env_id)
         executor = make_executor(args.executor, args.workers, args.address)
         final = run_baseline(
-            args.command,
+            method,
             args.env_id,
             args.timesteps,
             seed=args.seed,
@@ -176,6 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=True,
             env_kwargs=args.env_kwargs,
             command=command,
+            design=design,
             **preset_overrides(args),
         )
     except (ValueError, ImportError, RuntimeError) as err:
@@ -184,7 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     selection = final.extra.get("selection_return_mean")
     chosen = "" if selection is None else f" (chosen on other episodes at {selection:.1f})"
     print(
-        f"\n{args.command} on {final.env_id} (seed {final.seed}): best return "
+        f"\n{final.method} on {final.env_id} (seed {final.seed}): best return "
         f"{final.return_mean:.1f} +- {final.return_std:.1f} over {final.eval_episodes} "
         f"episodes{chosen}, {final.extra['trials']} trials ({final.extra['failed_trials']} "
         f"failed), steps used {final.timesteps_train:,} + {final.timesteps_eval:,}"
@@ -194,9 +300,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _retrain(args: argparse.Namespace, command: list[str]) -> int:
-    from baselines.trainer import retrain
+def _compare(args: argparse.Namespace) -> int:
+    try:
+        runs = load_runs(args.run_dirs)
+    except ValueError as err:
+        print(f"baselines compare: error: {err}", file=sys.stderr)
+        return 2
+    numbers = statistics(runs)
+    print(markdown_table(runs))
+    print("\nPer method, the final return over seeds:\n")
+    print(methods_table(numbers))
+    if numbers["comparisons"]:
+        print(f"\n{tests_note(numbers, of='these runs')}\n")
+        print(comparisons_table(numbers))
+    else:
+        print("\nNo comparison: these runs hold one method per env.")
+    if args.plot:
+        plot(runs, args.plot)
+        print(f"\nplot: {args.plot}")
+    return 0
 
+
+def _retrain(args: argparse.Namespace, command: list[str]) -> int:
     try:
         result = retrain(
             args.run_dir,
@@ -221,22 +346,11 @@ def _retrain(args: argparse.Namespace, command: list[str]) -> int:
 
 
 def _study(args: argparse.Namespace, command: list[str]) -> int:
-    from baselines import study
-
     if args.study_command == "report":
-        try:
-            path = study.report(args.study_dir)
-            print(f"report: {path}")
-            if args.export:
-                files = study.export(args.study_dir, args.export)
-                print(f"exported {len(files)} files to {args.export}")
-        except ValueError as err:
-            print(f"baselines study report: error: {err}", file=sys.stderr)
-            return 2
-        return 0
+        return _study_report(args)
     if args.dry_run:
         try:
-            spec, _ = study.load_spec(args.spec)
+            spec, _ = load_spec(args.spec)
         except ValueError as err:
             print(f"baselines study run: error: {err}", file=sys.stderr)
             return 2
@@ -250,12 +364,40 @@ def _study(args: argparse.Namespace, command: list[str]) -> int:
     return _study_run(args, command)
 
 
+def _study_report(args: argparse.Namespace) -> int:
+    try:
+        written = write_report(args.study_dir)
+    except ValueError as err:
+        print(f"baselines study report: error: {err}", file=sys.stderr)
+        return 2
+    print(f"report: {written.path}")
+    if written.damaged:
+        spec = os.path.join(args.study_dir, STUDY_SPEC)
+        print(
+            f"baselines study report: error: {len(written.damaged)} run(s) left out of the "
+            "report, their final.json damaged:",
+            file=sys.stderr,
+        )
+        for name, why in written.damaged.items():
+            print(f"  {name}: {why}", file=sys.stderr)
+        print(
+            "Fix each as its message says, or delete its final.json and continue the study, "
+            f"which does that run again:\n  baselines study run {spec} --out {args.study_dir}\n"
+            "then report again." + (" Nothing was exported." if args.export else ""),
+            file=sys.stderr,
+        )
+        return 1
+    if args.export:
+        try:
+            files = export(args.study_dir, args.export)
+        except ValueError as err:
+            print(f"baselines study report: error: {err}", file=sys.stderr)
+            return 2
+        print(f"exported {len(files)} files to {args.export}")
+    return 0
+
+
 def _study_run(args: argparse.Namespace, command: list[str]) -> int:
-    from tqdm import tqdm
-
-    from baselines import study
-    from baselines.executors import make_executor
-
     bar: tqdm | None = None
 
     def show(p: study.StudyProgress) -> None:
@@ -275,7 +417,7 @@ def _study_run(args: argparse.Namespace, command: list[str]) -> int:
 
     executor = None
     try:
-        study.load_spec(args.spec)  # a bad spec is refused before any executor starts
+        load_spec(args.spec)  # a bad spec is refused before any executor starts
         executor = make_executor(args.executor, args.workers, args.address)
         state = study.run_study(args.spec, args.out, executor, progress=show, command=command)
     except (ValueError, ImportError) as err:

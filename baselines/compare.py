@@ -1,29 +1,25 @@
-"""Compare co-design and baseline runs: a markdown table and pictures of many runs.
+"""Runs compared by method: their table, and the statistics of their final returns.
 
-- :func:`markdown_table`: one row per run;
-- :func:`plot`: each seed's final return per method (the paper's Fig. 3);
-- :func:`plot_designs`: the final designs across seeds per parameter, normalized, against the
-  default design (the design trends of the paper's discussion);
-- :func:`plot_learning_curves`: training curves, mean and band over seeds, per method.
+- :func:`load_runs`, :func:`markdown_table`: the runs, one row each;
+- :func:`statistics`: per env and method the mean final return over seeds with a bootstrap
+  interval, and one-sided tests of pairs of methods, Holm-corrected (:mod:`baselines.stats`);
+  :func:`methods_table` and :func:`comparisons_table` write them as markdown.
 
-Every picture takes results or run directories and reads them through
-:class:`~codesign.rundir.RunDir`.
+``baselines compare`` and a study's report (:mod:`baselines.report`) give the same numbers
+from the same code; the report tests the study's own pairs of methods, ``compare`` every pair.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from codesign.rundir import RunDir, RunResult
-from gym_morph import DesignSpace
-
-#: Left to right on the plots: the method, its designs retrained, then the paper's baselines.
-METHOD_ORDER = ("codesign", "retrain", "default", "random", "bayesopt")
-#: Points of the common step grid learning curves are averaged on.
-CURVE_POINTS = 200
+from baselines import stats
+from baselines.spec import METHODS
+from baselines.sweepdir import open_run
+from codesign.record import RunResult
 
 
 def load_runs(run_dirs: list[str]) -> list[RunResult]:
@@ -32,11 +28,12 @@ def load_runs(run_dirs: list[str]) -> list[RunResult]:
     Raises:
         RunDirError: If a directory is not a finished run (the message says why).
     """
-    return [RunDir(run_dir).final() for run_dir in run_dirs]
+    return [open_run(run_dir).final() for run_dir in run_dirs]
 
 
-def _order(method: str) -> tuple[int, str]:
-    return (METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER), method)
+def method_key(method: str) -> tuple[int, str]:
+    """Sort key of a method: the order of :data:`baselines.spec.METHODS`, then others by name."""
+    return (METHODS.index(method) if method in METHODS else len(METHODS), method)
 
 
 def markdown_table(runs: list[RunResult]) -> str:
@@ -45,7 +42,7 @@ def markdown_table(runs: list[RunResult]) -> str:
         "| env | method | seed | final design | return | steps used (train + eval) |",
         "|---|---|---|---|---|---|",
     ]
-    for r in sorted(runs, key=lambda r: (r.env_id, _order(r.method), r.seed)):
+    for r in sorted(runs, key=lambda r: (r.env_id, method_key(r.method), r.seed)):
         design = ", ".join(f"{k}={v:.3g}" for k, v in r.design.items())
         steps = r.timesteps_train + r.timesteps_eval
         lines.append(
@@ -56,178 +53,148 @@ def markdown_table(runs: list[RunResult]) -> str:
     return "\n".join(lines)
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
+def every_pair(methods: Sequence[str]) -> list[tuple[str, str]]:
+    """Each method against each one after it (in :func:`method_key`'s order)."""
+    ordered = sorted(set(methods), key=method_key)
+    return [(a, b) for i, a in enumerate(ordered) for b in ordered[i + 1 :]]
 
 
-def _seeds(n: int) -> str:
-    return f"{n} seed" if n == 1 else f"{n} seeds"
+def statistics(
+    runs: Sequence[RunResult],
+    pairs: Sequence[tuple[str, str]] | None = None,
+    envs: Sequence[str] | None = None,
+    seed: int = stats.BOOTSTRAP_SEED,
+) -> dict[str, Any]:
+    """Per env and method the mean final return with its interval; the one-sided tests.
 
+    Args:
+        runs: Finished runs, one per env, method and seed.
+        pairs: The comparisons ``(method, against)``: is ``method`` better? Those whose two
+            methods both have runs of an env are made, in this order. None: :func:`every_pair`
+            of each env's methods.
+        envs: The envs, in order (default: those of ``runs``, sorted).
+        seed: Seed of every bootstrap.
 
-def _color(method: str) -> str:
-    colors = ("C0", "C4", "C1", "C2", "C3")
-    return colors[METHOD_ORDER.index(method)] if method in METHOD_ORDER else "C7"
-
-
-def plot(runs: list[RunResult], path: str | None = None):
-    """Final return of every seed of every method, one panel per env (the paper's Fig. 3).
-
-    A dot per seed (its mean return over the final evaluation episodes, with their standard
-    deviation as a bar) and a line at the method's mean over seeds. Returns the matplotlib
-    figure; saves it as a PNG when ``path`` is given.
+    Returns:
+        ``{"methods": [...], "comparisons": [...]}``. A method row: ``env_id``, ``method``,
+        ``seeds``, ``mean`` (a :class:`~baselines.stats.MeanCI` of the final returns),
+        ``stochastic_mean``, ``timesteps_train``, ``timesteps_eval`` (means per run),
+        ``wall_time_s`` (mean per run). A comparison: ``env_id``, ``method``, ``against``,
+        ``result`` (a :class:`~baselines.stats.Comparison`), ``welch_p_holm``,
+        ``mwu_p_holm``. Holm's family is every comparison made, one per test.
     """
-    plt = _pyplot()
-    by_env: dict[str, list[RunResult]] = defaultdict(list)
-    for r in runs:
-        by_env[r.env_id].append(r)
-    envs = sorted(by_env)
-    width = max(4.2, 1.0 * max(len({r.method for r in by_env[e]}) for e in envs) + 1.5)
-    fig, axes = plt.subplots(1, len(envs), figsize=(width * len(envs), 3.8), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        methods = sorted({r.method for r in by_env[env]}, key=_order)
-        for i, method in enumerate(methods):
-            rs = sorted((r for r in by_env[env] if r.method == method), key=lambda r: r.seed)
-            offsets = (
-                [0.0] if len(rs) == 1 else [(j / (len(rs) - 1) - 0.5) * 0.3 for j in range(len(rs))]
+    envs = list(envs) if envs is not None else sorted({r.env_id for r in runs})
+    rows, comparisons = [], []
+    for env in envs:
+        by_method: dict[str, list[RunResult]] = {}
+        for r in sorted((r for r in runs if r.env_id == env), key=lambda r: r.seed):
+            by_method.setdefault(r.method, []).append(r)
+        for method in sorted(by_method, key=method_key):
+            finished = by_method[method]
+            stochastic = [
+                float(r.stochastic_return_mean)
+                for r in finished
+                if r.stochastic_return_mean is not None
+            ]
+            rows.append(
+                {
+                    "env_id": env,
+                    "method": method,
+                    "seeds": [r.seed for r in finished],
+                    "mean": stats.mean_ci([float(r.return_mean) for r in finished], rng=seed),
+                    "stochastic_mean": float(np.mean(stochastic)) if stochastic else None,
+                    "timesteps_train": float(np.mean([r.timesteps_train for r in finished])),
+                    "timesteps_eval": float(np.mean([r.timesteps_eval for r in finished])),
+                    "wall_time_s": float(np.mean([r.wall_time_s for r in finished])),
+                }
             )
-            ax.errorbar(
-                [i + o for o in offsets],
-                [r.return_mean for r in rs],
-                yerr=[r.return_std for r in rs],
-                fmt="o",
-                capsize=3,
-                color=_color(method),
-                label=method,
-            )
-            mean = float(np.mean([r.return_mean for r in rs]))
-            ax.hlines(mean, i - 0.25, i + 0.25, colors=_color(method), lw=2, alpha=0.6)
-        ax.set_xticks(range(len(methods)), methods)
-        ax.set_title(env)
-        ax.set_ylabel("final return")
-        ax.set_xlim(-0.5, len(methods) - 0.5)
-        ax.grid(axis="y", alpha=0.3)
-    fig.suptitle(
-        "one dot per seed: mean +- std over its final evaluation episodes\n"
-        "line: the method's mean over seeds",
-        fontsize=8,
+        for method, against in every_pair(list(by_method)) if pairs is None else pairs:
+            if method in by_method and against in by_method:
+                a = [float(r.return_mean) for r in by_method[method]]
+                b = [float(r.return_mean) for r in by_method[against]]
+                comparisons.append(
+                    {
+                        "env_id": env,
+                        "method": method,
+                        "against": against,
+                        "result": stats.compare(a, b, rng=seed),
+                    }
+                )
+    welch = stats.holm([c["result"].welch_p for c in comparisons])
+    mwu = stats.holm([c["result"].mwu_p for c in comparisons])
+    for c, w, u in zip(comparisons, welch, mwu):
+        c["welch_p_holm"], c["mwu_p_holm"] = w, u
+    return {"methods": rows, "comparisons": comparisons}
+
+
+def number(value: float | None, digits: int = 1) -> str:
+    """A number with thousands separators, or ``n/a``."""
+    return "n/a" if value is None else f"{value:,.{digits}f}"
+
+
+def p_value(value: float | None) -> str:
+    """A p-value: three decimals, or scientific notation below 0.001."""
+    if value is None:
+        return "n/a"
+    return f"{value:.3f}" if value >= 0.001 else f"{value:.1e}"
+
+
+def interval(low: float | None, high: float | None) -> str:
+    """A confidence interval, ``[low, high]``, or ``n/a``."""
+    return "n/a" if low is None or high is None else f"[{low:,.1f}, {high:,.1f}]"
+
+
+def duration(seconds: float) -> str:
+    """Seconds, minutes or hours, whichever reads best."""
+    if seconds >= 3600:
+        return f"{seconds / 3600:.2f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
+def methods_table(numbers: dict[str, Any]) -> str:
+    """The method rows of :func:`statistics` as a markdown table."""
+    lines = [
+        "| env | method | seeds | mean final return [95% bootstrap CI] | sampled-action return "
+        "| steps used per run (train + eval) | wall time per run |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in numbers["methods"]:
+        m = row["mean"]
+        steps = row["timesteps_train"] + row["timesteps_eval"]
+        lines.append(
+            f"| {row['env_id']} | {row['method']} | {len(row['seeds'])} "
+            f"({', '.join(map(str, row['seeds']))}) | {m.mean:,.1f} {interval(m.low, m.high)} | "
+            f"{number(row['stochastic_mean'])} | {steps:,.0f} ({row['timesteps_train']:,.0f} + "
+            f"{row['timesteps_eval']:,.0f}) | {duration(row['wall_time_s'])} |"
+        )
+    return "\n".join(lines)
+
+
+def tests_note(numbers: dict[str, Any], of: str = "this study") -> str:
+    """What the comparisons' tests and intervals are, for the text above their table."""
+    return (
+        "One-sided: is the first method better? Welch's t-test (`scipy.stats.ttest_ind`, "
+        "`equal_var=False`) and the Mann-Whitney U test over seeds; p-values Holm-corrected "
+        f"over the {len(numbers['comparisons'])} comparison(s) of {of} (each test on its "
+        "own). Confidence intervals: percentile bootstrap, "
+        f"{stats.BOOTSTRAP_RESAMPLES:,} resamples, seeded; with a handful of seeds they are "
+        "rough."
     )
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-    return fig
 
 
-def plot_designs(
-    runs: list[RunResult],
-    spaces: Mapping[str, DesignSpace],
-    path: str | None = None,
-    methods: Sequence[str] = ("codesign", "random", "bayesopt"),
-):
-    """The final designs across seeds, per parameter, normalized to the design space's bounds.
-
-    One panel per env; for each parameter a dot per seed of each method (``u = -1`` is the
-    lower bound, ``+1`` the upper), and a line at the default design (``u`` of the default,
-    0 for the Morph envs). Methods whose designs are not chosen (``default``) or are another's
-    (``retrain``) are left out by default.
-
-    Args:
-        runs: Finished runs.
-        spaces: The design space of each env id.
-        path: Where to save the PNG.
-        methods: The methods to draw.
-    """
-    plt = _pyplot()
-    chosen = [r for r in runs if r.method in methods]
-    envs = sorted({r.env_id for r in chosen})
-    if not envs:
-        raise ValueError(f"no finished run of {list(methods)} to draw designs of")
-    widths = [max(6.0, 0.75 * spaces[e].dim + 1.5) for e in envs]
-    fig, axes = plt.subplots(len(envs), 1, figsize=(max(widths), 3.4 * len(envs)), squeeze=False)
-    for ax, env in zip(axes[:, 0], envs):
-        space = spaces[env]
-        present = sorted({r.method for r in chosen if r.env_id == env}, key=_order)
-        for j, method in enumerate(present):
-            rs = sorted((r for r in chosen if r.env_id == env and r.method == method),
-                        key=lambda r: r.seed)  # fmt: skip
-            us = np.array([space.normalize(space.validate(r.design)) for r in rs])
-            shift = (j - (len(present) - 1) / 2) * 0.22
-            x = np.arange(space.dim)[None, :] + shift + np.zeros((len(rs), 1))
-            ax.plot(x.ravel(), us.ravel(), "o", ms=4, alpha=0.75, color=_color(method),
-                    label=f"{method} ({_seeds(len(rs))})")  # fmt: skip
-        ax.plot(np.arange(space.dim), space.normalize(space.default), "k_", ms=16, mew=1.5,
-                label="default design")  # fmt: skip
-        ax.axhline(-1.0, color="0.6", lw=0.6)
-        ax.axhline(1.0, color="0.6", lw=0.6)
-        ax.set_ylim(-1.15, 1.15)
-        ax.set_xticks(range(space.dim), space.names, rotation=30, ha="right", fontsize=8)
-        ax.set_ylabel("normalized value\n(-1 low bound, +1 high)", fontsize=8)
-        ax.set_title(f"{env}: final designs, one dot per seed", fontsize=9)
-        ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-    return fig
-
-
-def learning_curve(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(steps, returns)``: SB3's ``rollout/ep_rew_mean`` (the mean return of the last 100
-    training episodes) against training steps, of a run or a sweep's best trial."""
-    rows = [r for r in RunDir(run_dir).training_progress() if r.get("rollout/ep_rew_mean")]
-    steps = np.array([float(r["time/total_timesteps"]) for r in rows])
-    returns = np.array([float(r["rollout/ep_rew_mean"]) for r in rows])
-    return steps, returns
-
-
-def plot_learning_curves(
-    curves: Mapping[tuple[str, str], Sequence[tuple[np.ndarray, np.ndarray]]],
-    path: str | None = None,
-    labels: Mapping[str, str] | None = None,
-):
-    """Learning curves per method, the mean over seeds with the band from the lowest to the
-    highest seed, one panel per env.
-
-    Each seed's curve is interpolated onto a common grid of training steps, up to the shortest
-    seed's last step (a mean is drawn only where every seed has data).
-
-    Args:
-        curves: ``{(env_id, method): [(steps, returns), ...]}``, one pair per seed (see
-            :func:`learning_curve`).
-        path: Where to save the PNG.
-        labels: A legend label per method (default: the method's name).
-    """
-    plt = _pyplot()
-    envs = sorted({env for env, _ in curves})
-    if not envs:
-        raise ValueError("no learning curves to draw")
-    fig, axes = plt.subplots(1, len(envs), figsize=(6.2 * len(envs), 3.8), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        methods = sorted((m for e, m in curves if e == env), key=_order)
-        for method in methods:
-            seeds = [(s, r) for s, r in curves[(env, method)] if len(s) >= 2]
-            if not seeds:
-                continue
-            end = min(float(s[-1]) for s, _ in seeds)
-            start = max(float(s[0]) for s, _ in seeds)
-            grid = np.linspace(start, end, CURVE_POINTS) if end > start else np.array([end])
-            ys = np.stack([np.interp(grid, s, r) for s, r in seeds])
-            label = (labels or {}).get(method, method)
-            color = _color(method)
-            ax.plot(grid, ys.mean(axis=0), color=color, lw=1.5,
-                    label=f"{label} ({_seeds(len(seeds))})")  # fmt: skip
-            if len(seeds) > 1:
-                ax.fill_between(grid, ys.min(axis=0), ys.max(axis=0), color=color, alpha=0.15)
-        ax.set_xlabel("training steps")
-        ax.set_ylabel("training episode return\n(mean of the last 100 episodes)")
-        ax.set_title(f"{env}: mean over seeds, band from lowest to highest seed", fontsize=9)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-    return fig
+def comparisons_table(numbers: dict[str, Any]) -> str:
+    """The comparisons of :func:`statistics` as a markdown table."""
+    lines = [
+        "| env | method | against | difference of means [95% CI] | Welch t | p (Welch) "
+        "| p (Welch, Holm) | U | p (Mann-Whitney) | p (Mann-Whitney, Holm) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in numbers["comparisons"]:
+        r = c["result"]
+        lines.append(
+            f"| {c['env_id']} | {c['method']} | {c['against']} | {r.difference:+,.1f} "
+            f"{interval(r.low, r.high)} | {number(r.welch_t, 2)} | {p_value(r.welch_p)} | "
+            f"{p_value(c['welch_p_holm'])} | {number(r.mwu_u, 1)} | {p_value(r.mwu_p)} | "
+            f"{p_value(c['mwu_p_holm'])} |"
+        )
+    return "\n".join(lines)

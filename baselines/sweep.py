@@ -1,6 +1,8 @@
 """The paper's three baselines as sweeps of fixed-design trials (section "Baselines").
 
 - ``default``: the learner (PPO unless ``algo`` says otherwise) on the default design for T;
+  ``fixed`` is the same on a hand-chosen design (``baselines default --design``), labelled
+  apart so that it is never averaged with the default body;
 - ``random``: designs uniform within the bounds, one policy each, a total budget of 3 T by
   default (the paper's allowance) split into trials of ``design_timesteps`` (default T / 10);
   the best design-policy pair is reported;
@@ -18,7 +20,7 @@ records keep their selection scores. Every evaluation step (Bayesian optimizatio
 episodes, the re-evaluation) is counted in ``timesteps_eval``. The ``default`` baseline chooses
 nothing: its one trial is scored by the protocol directly.
 
-A sweep directory (its files are those of :mod:`codesign.rundir`)::
+A sweep directory (:class:`~baselines.sweepdir.SweepDir`)::
 
     sweep.json                 the settings
     trials/tNNN/               each trial: config.json, progress.csv, checkpoint/ (its final
@@ -30,12 +32,13 @@ A sweep directory (its files are those of :mod:`codesign.rundir`)::
                                over all trials and the re-evaluation
 
 Running the same sweep again skips the trials that finished (their final.json is kept) and a
-re-evaluation already done.
+re-evaluation already done; a trial killed midway continues from its last checkpoint.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -44,11 +47,15 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines.executors import LocalExecutor, TrialFn
+from baselines.sweepdir import SweepDir
+from baselines.trainer import train_fixed_design
+from codesign.checkpoint import load_policy
 from codesign.envs import check_design_env, check_env_kwargs
-from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET
-from codesign.presets import DEFAULT_PRESET
-from codesign.rundir import RunDir, RunResult
-from gym_morph import DesignSpace
+from codesign.evaluation import EVAL_ENVS, FINAL_EVAL_SEED_OFFSET, final_scores
+from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
+from codesign.record import RunResult
+from codesign.rundir import RunDir
+from gym_morph import DesignLike, DesignSpace
 
 #: The paper gives random sampling three times the method's budget.
 RANDOM_BUDGET_FACTOR = 3
@@ -58,14 +65,31 @@ BAYESOPT_BUDGET_FACTOR = 1
 DESIGN_FRACTION = 0.1
 #: The methods that choose among trials, and so re-evaluate the chosen one on fresh seeds.
 SEARCHES = ("random", "bayesopt")
+#: The methods of :func:`run_baseline`: the default body, a hand-chosen one, the searches.
+BASELINES = ("default", "fixed", *SEARCHES)
 #: Settings that sweeps of older versions did not record, and what their absence meant.
-_SETTINGS_BEFORE = {"env_kwargs": {}, "reevaluate": False}
+_SETTINGS_BEFORE = {"env_kwargs": {}, "reevaluate": False, "design": None}
+
+
+def smallest_budget(fraction: float, steps: int, trial: Callable[[float], int] = int) -> int:
+    """The smallest budget T whose trials, ``trial(T * fraction)`` steps each, have ``steps``.
+
+    Args:
+        fraction: A trial's share of T.
+        steps: The steps a trial needs (one rollout of the learner).
+        trial: How a trial's steps are rounded: ``int``, as :func:`run_baseline` makes its
+            default trials, or ``round``, as a study's plan does.
+    """
+    budget = max(1, math.ceil(steps / fraction))
+    while budget > 1 and int(trial((budget - 1) * fraction)) >= steps:
+        budget -= 1
+    while int(trial(budget * fraction)) < steps:
+        budget += 1
+    return budget
 
 
 def train_trial(spec: dict[str, Any]) -> dict[str, Any]:
     """A real trial: the learner on ``spec["design"]`` (the fixed-design trainer)."""
-    from baselines.trainer import train_fixed_design
-
     return train_fixed_design(
         spec["env_id"],
         spec["design"],
@@ -89,14 +113,10 @@ def reevaluate_trial(spec: dict[str, Any]) -> dict[str, Any]:
     Returns:
         The scores of :func:`codesign.evaluation.final_scores` and ``eval_episodes``.
     """
-    from codesign.envs import check_design_env
-    from codesign.evaluation import final_scores
-    from codesign.presets import resolve_settings
-
     trial = RunDir(spec["trial_dir"])
     record = trial.final()
     settings = resolve_settings(trial.config()["preset"])
-    model, normalizer = trial.load_policy()
+    model, normalizer = load_policy(trial)
     env_kwargs = spec.get("env_kwargs") or {}
     design = check_design_env(record.env_id, env_kwargs).validate(record.design)
     scores = final_scores(
@@ -129,7 +149,7 @@ class Sweep:
         reevaluate_fn: TrialFn = reevaluate_trial,
     ) -> None:
         self.out = out
-        self.dir = RunDir(out)
+        self.dir = SweepDir(out)
         self.trial_fn = trial_fn
         self.reevaluate_fn = reevaluate_fn
         self.executor = executor if executor is not None else LocalExecutor(1)
@@ -300,10 +320,14 @@ class Sweep:
 
 def _spec(
     env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides, env_kwargs,
-    command,
+    command, design=None,
 ):  # fmt: skip
-    u = None if design_u is None else [float(v) for v in design_u]
-    design = None if u is None else space.as_dict(space.from_unit(u))
+    if design is not None:  # a hand-chosen body, as given (not through the normalized cube)
+        u = [float(v) for v in space.normalize(design)]
+        design = space.as_dict(design)
+    else:
+        u = None if design_u is None else [float(v) for v in design_u]
+        design = None if u is None else space.as_dict(space.from_unit(u))
     return {
         "env_id": env_id,
         "trial": trial,
@@ -313,7 +337,7 @@ def _spec(
         "seed": int(seed),
         "preset": preset,
         "method": method,
-        "out": RunDir(out).trial(trial).path,
+        "out": SweepDir(out).trial(trial).path,
         "overrides": overrides,
         "evaluation": "selection" if method in SEARCHES else "final",
         "env_kwargs": env_kwargs,
@@ -335,6 +359,27 @@ def _budgets(
     return design_timesteps, total
 
 
+def _check_rollout(settings: Preset, steps: int, what: str) -> None:
+    """Refuse a run or trial of fewer steps than one rollout of the learner: it would fail."""
+    rollout = settings.rollout_size
+    if steps >= rollout:
+        return
+    short = f"is less than one rollout of the learner ({settings.algo}: {rollout:,} steps)"
+    fewer = "or fewer envs or steps per rollout (--n-envs, --n-steps)"
+    if what == "timesteps":
+        raise ValueError(f"timesteps={steps} {short}; use --timesteps {rollout} or more, {fewer}")
+    if what == "design_timesteps":
+        raise ValueError(
+            f"a trial of design_timesteps={steps} steps {short}: every trial would fail; use "
+            f"--design-timesteps {rollout} or more, {fewer}"
+        )
+    raise ValueError(
+        f"a trial of T x {DESIGN_FRACTION:g} = {steps} steps {short}: every trial would fail; use "
+        f"--timesteps {smallest_budget(DESIGN_FRACTION, rollout)} or more, or --design-timesteps "
+        f"{rollout} or more, {fewer}"
+    )
+
+
 def run_baseline(
     method: str,
     env_id: str,
@@ -353,12 +398,17 @@ def run_baseline(
     env_kwargs: Mapping[str, Any] | None = None,
     reevaluate_fn: TrialFn = reevaluate_trial,
     command: list[str] | None = None,
+    design: DesignLike | None = None,
     **overrides: Any,
 ) -> RunResult:
     """Run one baseline; return its result (also its ``final.json``).
 
+    Everything is checked before the first trial: the settings, the env keywords, the design,
+    and that a trial holds at least one rollout of the learner (else every trial would fail).
+
     Args:
-        method: ``"default"``, ``"random"`` or ``"bayesopt"``.
+        method: ``"default"``, ``"fixed"`` (the learner on ``design`` for T), ``"random"`` or
+            ``"bayesopt"``.
         env_id: An env with the gym_morph design API.
         timesteps: T, the co-design budget the baseline is compared with.
         seed: Seeds the design draws, the optimizer and every trial.
@@ -377,21 +427,39 @@ def run_baseline(
         env_kwargs: Keywords of every env of every trial (and of the re-evaluation).
         reevaluate_fn: Scores the chosen trial again (tests pass synthetic ones).
         command: The command line, recorded in every trial's ``config.json``.
+        design: The body of ``fixed`` (array or dict name -> value, physical units; a dict may
+            name some parameters, the others keep their default).
         **overrides: Preset fields for every trial.
+
+    Raises:
+        ValueError: On a bad method, budget, setting, env keyword or design, before any trial.
     """
-    if method not in ("default", "random", "bayesopt"):
-        raise ValueError(f"method={method!r} must be 'default', 'random' or 'bayesopt'")
+    if method not in BASELINES:
+        raise ValueError(f"method={method!r} must be one of {list(BASELINES)}")
+    if (design is not None) != (method == "fixed"):
+        raise ValueError(
+            "method='fixed' trains on the given design: pass design=...; the other methods "
+            "choose theirs (for a hand-chosen body use method='fixed')"
+        )
     if timesteps <= 0:
         raise ValueError(f"timesteps={timesteps} must be positive")
     if workers < 1:
         raise ValueError(f"workers={workers} must be >= 1")
     env_kwargs = check_env_kwargs(env_kwargs)
     space = space if space is not None else check_design_env(env_id, env_kwargs)
-    if method == "default":
+    try:
+        body = None if design is None else space.validate(design)
+    except KeyError as err:  # an unknown parameter name: a bad value like the others
+        raise ValueError(err.args[0]) from None
+    resolved = resolve_settings(preset, **overrides)
+    if method in ("default", "fixed"):
         design_timesteps, total = int(timesteps), int(timesteps)
+        _check_rollout(resolved, timesteps, "timesteps")
     else:
+        given = design_timesteps
         factor = RANDOM_BUDGET_FACTOR if method == "random" else BAYESOPT_BUDGET_FACTOR
         design_timesteps, total = _budgets(timesteps, design_timesteps, total_timesteps, factor)
+        _check_rollout(resolved, design_timesteps, "design_timesteps" if given else "trial")
     n_trials = total // design_timesteps
     settings = {
         "method": method,
@@ -406,16 +474,17 @@ def run_baseline(
         "n_initial_points": n_initial_points if method == "bayesopt" else None,
         "env_kwargs": env_kwargs,
         "reevaluate": method in SEARCHES,
+        "design": None if body is None else space.as_dict(body),
     }
     executor = executor or LocalExecutor(workers)
     sweep = Sweep(out, settings, trial_fn, executor, progress, reevaluate_fn)
     bar = tqdm(total=n_trials, unit="trial", desc=method, disable=not progress)
     spec = lambda trial, u, i: _spec(  # noqa: E731
         env_id, trial, u, space, design_timesteps, seed * 1000 + i, preset, method, out,
-        overrides, env_kwargs, command,
+        overrides, env_kwargs, command, body,
     )  # fmt: skip
     try:
-        if method == "default":
+        if method in ("default", "fixed"):
             sweep.run([spec("t000", None, 0)], bar)
         elif method == "random":
             rng = np.random.default_rng(seed)

@@ -11,38 +11,21 @@ from __future__ import annotations
 
 import logging
 import os
-import time
 from collections.abc import Mapping
 from typing import Any
 
-import torch
-from stable_baselines3.common.logger import configure
-
-from codesign.envs import (
-    DEFAULT_VEC,
-    TORCH_THREADS,
-    check_design_env,
-    check_env_kwargs,
-    make_vec_env,
-    resolve_vec,
-)
-from codesign.evaluation import (
-    DESIGN_EVAL_SEED_OFFSET,
-    EVAL_ENVS,
-    FINAL_EVAL_SEED_OFFSET,
-    final_scores,
-    selection_scores,
-)
+from baselines.sweepdir import open_run
+from codesign import lifecycle
+from codesign.envs import DEFAULT_VEC, TORCH_THREADS, check_env_kwargs
+from codesign.evaluation import EVAL_ENVS
 from codesign.presets import DEFAULT_PRESET, Preset, resolve_settings
-from codesign.rundir import RunDir, RunDirError, RunResult, make_config
-from codesign.training import build_model
+from codesign.record import RunResult
+from codesign.rundir import RunDir, RunDirError
 
 logger = logging.getLogger(__name__)
 
-#: How a trial is scored: ``final`` by the protocol on the final-score seeds (a run whose score
-#: is reported as it is: ``default``, ``retrain``), ``selection`` on the seeds of choices (a
-#: search's trial, re-evaluated on fresh seeds if it is chosen).
-EVALUATIONS = ("final", "selection")
+#: How a run is scored (:data:`codesign.lifecycle.EVALUATIONS`).
+EVALUATIONS = lifecycle.EVALUATIONS
 
 
 def train_fixed_design(
@@ -71,8 +54,10 @@ def train_fixed_design(
         design: The body (array or dict name -> value, physical units); None is the default.
         total_timesteps: PPO training steps.
         seed: Seeds PPO, the envs and the evaluation.
-        out: Trial directory (``config.json``, ``progress.csv``, ``checkpoint/`` with the final
-            policy, ``final.json``); None keeps nothing.
+        out: Trial directory (``config.json``, ``progress.csv``, ``episodes.csv``,
+            ``checkpoint/`` with the latest policy, ``final.json``); None keeps nothing. An
+            unfinished run of the same settings there (killed, even by ``kill -9``) continues
+            from its last checkpoint; anything else unfinished there starts again.
         preset: Preset name, :class:`~codesign.presets.Preset` or saved preset (the method's,
             by default).
         method: What to write as ``method`` in the record (``default``, ``random``, ...).
@@ -94,63 +79,12 @@ def train_fixed_design(
         The result, also written to ``out/final.json`` (the keys of every ``final.json``, then
         ``eval_seeds`` and ``extra``).
     """
-    start = time.perf_counter()
-    if evaluation not in EVALUATIONS:
-        raise ValueError(f"evaluation={evaluation!r} must be one of {list(EVALUATIONS)}")
-    env_kwargs = check_env_kwargs(env_kwargs)
-    space = check_design_env(env_id, env_kwargs)
-    x = space.default.copy() if design is None else space.validate(design)
-    vec = resolve_vec(env_id, vec)
-    settings = resolve_settings(preset, n_envs=n_envs, **overrides)
-    if total_timesteps < settings.rollout_size:
-        raise ValueError(
-            f"total_timesteps={total_timesteps} is less than one rollout of the learner "
-            f"({settings.algo}: {settings.rollout_size} steps)"
-        )
-    if torch_threads is not None:
-        torch.set_num_threads(torch_threads)
-    extra = {"eval_seeds": evaluation, **(extra or {})}
-    run = RunDir(out) if out is not None else None
-    venv = make_vec_env(env_id, settings.n_envs, vec=vec, seed=seed, env_kwargs=env_kwargs)
-    try:
-        venv.env_method("set_design", x)  # takes effect at learn()'s first reset
-        model = build_model(venv, settings, space.dim, seed, int(total_timesteps))
-        venv = model.get_env()
-        if run is not None:
-            config = make_config(
-                env_id, method, seed, total_timesteps, settings, space, command,
-                env_kwargs=env_kwargs, design=space.as_dict(x), vec=vec, **extra,
-            )  # fmt: skip
-            run.create(config, exist_ok=True)  # a sweep reruns a trial killed midway
-            model.set_logger(configure(run.path, ["csv"]))
-        model.learn(int(total_timesteps))
-        if run is not None:
-            # The final policy, so that a search can score its chosen trial again.
-            run.save_checkpoint(model, {"num_timesteps": int(model.num_timesteps)})
-        score = final_scores if evaluation == "final" else selection_scores
-        offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
-        scores = score(model, env_id, x, settings, eval_envs, seed + offset, env_kwargs=env_kwargs)
-    finally:
-        venv.close()
-    result = RunResult(
-        env_id=env_id,
-        method=method,
-        seed=seed,
-        design=space.as_dict(x),
-        return_mean=scores["return_mean"],
-        return_std=scores["return_std"],
-        eval_episodes=settings.eval_episodes,
-        timesteps_train=int(model.num_timesteps),
-        timesteps_eval=scores["timesteps_eval"],
-        wall_time_s=time.perf_counter() - start,
-        stochastic_return_mean=scores["stochastic_return_mean"],
-        stochastic_return_std=scores["stochastic_return_std"],
-        extra=extra,
-        run_dir=out,
-    )
-    if run is not None:
-        run.write_final(result)
-    return result
+    setup = lifecycle.resolve(
+        env_id, total_timesteps, seed, out, preset, {**overrides, "n_envs": n_envs}, vec,
+        "auto", None, eval_envs, env_kwargs, method=method, design=design,
+        evaluation=evaluation, extra=extra,
+    )  # fmt: skip
+    return lifecycle.run(setup, command, torch_threads=torch_threads, logs=("csv",))
 
 
 def retrain(
@@ -175,7 +109,7 @@ def retrain(
         seed: Seeds PPO, the envs and the evaluation.
         out: The retrain's run directory (a run directory like a trial's). It must not exist,
             unless it holds an unfinished retrain of the same run, budget and seed (a killed
-            one, which starts again from scratch: it keeps no checkpoint midway).
+            one, which continues from its last checkpoint).
         preset: The settings; None takes ``run_dir``'s own (its full preset).
         n_envs: Overrides the preset's number of envs.
         env_kwargs: Env keywords; None takes ``run_dir``'s.
@@ -192,7 +126,7 @@ def retrain(
         RunDirError: If ``run_dir`` is not a finished run, or ``out`` holds something else.
         ValueError: On bad settings, before training.
     """
-    source = RunDir(run_dir)
+    source = open_run(run_dir)
     found = source.final()
     base = source.settings() if preset is None else preset
     settings = resolve_settings(base, n_envs=n_envs, **overrides)
@@ -244,4 +178,4 @@ def _check_retrain_dir(
             f"{run.path} holds another run ({config.get('method')} of {config.get('env_id')}, "
             f"seed {config.get('seed')}); choose another --out"
         )
-    logger.info("%s: an unfinished retrain of %s; starting it again", run.path, origin)
+    logger.info("%s: an unfinished retrain of %s; continuing it", run.path, origin)

@@ -1,12 +1,71 @@
-"""Run functions for study tests: top-level, so that local worker processes can unpickle them."""
+"""Helpers of the study tests: their specs, and run functions (top-level, so that local worker
+processes can unpickle them)."""
 
 from __future__ import annotations
 
 import os
 
 from baselines.study import run_study_run
-from codesign.rundir import RunDir, RunResult
+from baselines.studydir import run_name
+from codesign.record import RunResult
+from codesign.rundir import RunDir
+from tests.codesign.toy import ENV_ID as TOY_ID
 from tests.codesign.toy import SPACE
+
+#: A tiny study of the toy env: every method, two co-design seeds (one of which fails).
+TINY = f"""\
+description = "a tiny study of the toy env"
+envs = ["{TOY_ID}"]
+timesteps = 4096
+
+[overrides]
+n_envs = 4
+n_steps = 64
+batch_size = 128
+n_epochs = 2
+n_components = 4
+design_optim = {{lr = 0.05}}
+prune_designs = 4
+eval_episodes = 4
+stochastic_eval_episodes = 4
+schedule = {{warmup = 0.1, prune_at = [0.3, 0.5], finetune = 0.1}}
+
+[methods.codesign]
+seeds = [0, 1]
+
+[methods.retrain]
+seeds = [0, 1]
+
+[methods.default]
+seeds = [0]
+
+[methods.random]
+seeds = [0]
+budget = 1
+trial_fraction = 0.5
+
+[methods.bayesopt]
+seeds = [0]
+budget = 1
+trial_fraction = 0.5
+"""
+
+
+def write(path, text):
+    """Write ``text`` to ``path``; return the path as a string."""
+    path.write_text(text)
+    return str(path)
+
+
+def marks(root):
+    """How often each run ran (the marks of :func:`instrumented_run`), by name."""
+    folder = root / "marks"
+    return {name: (folder / name).read_text().count("ran") for name in os.listdir(folder)}
+
+
+def name(method, seed):
+    """The folder of a run of the toy env in a study."""
+    return run_name(TOY_ID, method, seed)
 
 
 def _root(task):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -47,9 +48,6 @@ REEVALUATION_GAP = 7.0
 def reevaluation(spec):
     """The re-evaluation of a synthetic trial: its score less :data:`REEVALUATION_GAP`, from the
     record the trial left (the real one loads the trial's policy)."""
-    import json
-    import os
-
     with open(os.path.join(spec["trial_dir"], "final.json")) as f:
         trial = json.load(f)
     return {

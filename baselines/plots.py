@@ -1,0 +1,205 @@
+"""Pictures of many runs, co-design's and the baselines' alike.
+
+- :func:`plot`: each seed's final return per method (the paper's Fig. 3);
+- :func:`plot_designs`: the final designs across seeds per parameter, normalized, against the
+  default design (the design trends of the paper's discussion);
+- :func:`plot_learning_curves`: training curves, mean and band over seeds, per method
+  (:func:`learning_curve` reads one run's).
+
+Every picture takes results or run directories (read through
+:func:`~baselines.sweepdir.open_run`); methods are drawn in the order of
+:data:`baselines.spec.METHODS`. matplotlib is imported when a picture is drawn.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from baselines.compare import method_key
+from baselines.spec import METHODS
+from baselines.sweepdir import open_run
+from codesign.record import RunResult
+from gym_morph import DesignSpace
+
+#: Points of the common step grid learning curves are averaged on.
+CURVE_POINTS = 200
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
+def _color(method: str) -> str:
+    colors = ("C0", "C4", "C1", "C2", "C3")
+    return colors[METHODS.index(method)] if method in METHODS else "C7"
+
+
+def plot(runs: list[RunResult], path: str | None = None):
+    """Final return of every seed of every method, one panel per env (the paper's Fig. 3).
+
+    A dot per seed (its mean return over the final evaluation episodes, with their standard
+    deviation as a bar) and a line at the method's mean over seeds. Returns the matplotlib
+    figure; saves it as a PNG when ``path`` is given.
+    """
+    plt = _pyplot()
+    by_env: dict[str, list[RunResult]] = defaultdict(list)
+    for r in runs:
+        by_env[r.env_id].append(r)
+    envs = sorted(by_env)
+    width = max(4.2, 1.0 * max(len({r.method for r in by_env[e]}) for e in envs) + 1.5)
+    fig, axes = plt.subplots(1, len(envs), figsize=(width * len(envs), 3.8), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        methods = sorted({r.method for r in by_env[env]}, key=method_key)
+        for i, method in enumerate(methods):
+            rs = sorted((r for r in by_env[env] if r.method == method), key=lambda r: r.seed)
+            offsets = (
+                [0.0] if len(rs) == 1 else [(j / (len(rs) - 1) - 0.5) * 0.3 for j in range(len(rs))]
+            )
+            ax.errorbar(
+                [i + o for o in offsets],
+                [r.return_mean for r in rs],
+                yerr=[r.return_std for r in rs],
+                fmt="o",
+                capsize=3,
+                color=_color(method),
+                label=method,
+            )
+            mean = float(np.mean([r.return_mean for r in rs]))
+            ax.hlines(mean, i - 0.25, i + 0.25, colors=_color(method), lw=2, alpha=0.6)
+        ax.set_xticks(range(len(methods)), methods)
+        ax.set_title(env)
+        ax.set_ylabel("final return")
+        ax.set_xlim(-0.5, len(methods) - 0.5)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(
+        "one dot per seed: mean +- std over its final evaluation episodes\n"
+        "line: the method's mean over seeds",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
+
+
+def plot_designs(
+    runs: list[RunResult],
+    spaces: Mapping[str, DesignSpace],
+    path: str | None = None,
+    methods: Sequence[str] = ("codesign", "random", "bayesopt"),
+):
+    """The final designs across seeds, per parameter, normalized to the design space's bounds.
+
+    One panel per env; for each parameter a dot per seed of each method (``u = -1`` is the
+    lower bound, ``+1`` the upper), and a line at the default design (``u`` of the default,
+    0 for the Morph envs). Methods whose designs are not chosen (``default``) or are another's
+    (``retrain``) are left out by default.
+
+    Args:
+        runs: Finished runs.
+        spaces: The design space of each env id.
+        path: Where to save the PNG.
+        methods: The methods to draw.
+    """
+    plt = _pyplot()
+    chosen = [r for r in runs if r.method in methods]
+    envs = sorted({r.env_id for r in chosen})
+    if not envs:
+        raise ValueError(f"no finished run of {list(methods)} to draw designs of")
+    widths = [max(6.0, 0.75 * spaces[e].dim + 1.5) for e in envs]
+    fig, axes = plt.subplots(len(envs), 1, figsize=(max(widths), 3.4 * len(envs)), squeeze=False)
+    for ax, env in zip(axes[:, 0], envs):
+        space = spaces[env]
+        present = sorted({r.method for r in chosen if r.env_id == env}, key=method_key)
+        for j, method in enumerate(present):
+            rs = sorted((r for r in chosen if r.env_id == env and r.method == method),
+                        key=lambda r: r.seed)  # fmt: skip
+            us = np.array([space.normalize(space.validate(r.design)) for r in rs])
+            shift = (j - (len(present) - 1) / 2) * 0.22
+            x = np.arange(space.dim)[None, :] + shift + np.zeros((len(rs), 1))
+            ax.plot(x.ravel(), us.ravel(), "o", ms=4, alpha=0.75, color=_color(method),
+                    label=f"{method} ({_seeds(len(rs))})")  # fmt: skip
+        ax.plot(np.arange(space.dim), space.normalize(space.default), "k_", ms=16, mew=1.5,
+                label="default design")  # fmt: skip
+        ax.axhline(-1.0, color="0.6", lw=0.6)
+        ax.axhline(1.0, color="0.6", lw=0.6)
+        ax.set_ylim(-1.15, 1.15)
+        ax.set_xticks(range(space.dim), space.names, rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel("normalized value\n(-1 low bound, +1 high)", fontsize=8)
+        ax.set_title(f"{env}: final designs, one dot per seed", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
+
+
+def learning_curve(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(steps, returns)``: SB3's ``rollout/ep_rew_mean`` (the mean return of the last 100
+    training episodes) against training steps, of a run or a sweep's best trial."""
+    rows = [r for r in open_run(run_dir).training_progress() if r.get("rollout/ep_rew_mean")]
+    steps = np.array([float(r["time/total_timesteps"]) for r in rows])
+    returns = np.array([float(r["rollout/ep_rew_mean"]) for r in rows])
+    return steps, returns
+
+
+def plot_learning_curves(
+    curves: Mapping[tuple[str, str], Sequence[tuple[np.ndarray, np.ndarray]]],
+    path: str | None = None,
+    labels: Mapping[str, str] | None = None,
+):
+    """Learning curves per method, the mean over seeds with the band from the lowest to the
+    highest seed, one panel per env.
+
+    Each seed's curve is interpolated onto a common grid of training steps, up to the shortest
+    seed's last step (a mean is drawn only where every seed has data).
+
+    Args:
+        curves: ``{(env_id, method): [(steps, returns), ...]}``, one pair per seed (see
+            :func:`learning_curve`).
+        path: Where to save the PNG.
+        labels: A legend label per method (default: the method's name).
+    """
+    plt = _pyplot()
+    envs = sorted({env for env, _ in curves})
+    if not envs:
+        raise ValueError("no learning curves to draw")
+    fig, axes = plt.subplots(1, len(envs), figsize=(6.2 * len(envs), 3.8), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        methods = sorted((m for e, m in curves if e == env), key=method_key)
+        for method in methods:
+            seeds = [(s, r) for s, r in curves[(env, method)] if len(s) >= 2]
+            if not seeds:
+                continue
+            end = min(float(s[-1]) for s, _ in seeds)
+            start = max(float(s[0]) for s, _ in seeds)
+            grid = np.linspace(start, end, CURVE_POINTS) if end > start else np.array([end])
+            ys = np.stack([np.interp(grid, s, r) for s, r in seeds])
+            label = (labels or {}).get(method, method)
+            color = _color(method)
+            ax.plot(grid, ys.mean(axis=0), color=color, lw=1.5,
+                    label=f"{label} ({_seeds(len(seeds))})")  # fmt: skip
+            if len(seeds) > 1:
+                ax.fill_between(grid, ys.min(axis=0), ys.max(axis=0), color=color, alpha=0.15)
+        ax.set_xlabel("training steps")
+        ax.set_ylabel("training episode return\n(mean of the last 100 episodes)")
+        ax.set_title(f"{env}: mean over seeds, band from lowest to highest seed", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig

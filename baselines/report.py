@@ -1,0 +1,524 @@
+"""A study's report: ``summary.md`` and its figures, from the finished runs of a study directory.
+
+:func:`write_report` writes, per env and method, the mean final return over seeds with a bootstrap
+interval, the sampled-action return, the steps used and the wall time; co-design against each
+other method (and the retrained designs against the default body): difference of means with a
+bootstrap interval, one-sided Welch and Mann-Whitney p-values, Holm-corrected (the numbers of
+:func:`baselines.compare.statistics`); the settings every method ran with, as its runs recorded
+them; the figures (:mod:`baselines.plots`); and the status of every run. It works on a study in
+progress too, and on one with damaged runs: they are named, and left out of every number.
+:func:`export` copies what a study keeps in version control.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from baselines import stats
+from baselines.compare import (
+    comparisons_table,
+    duration,
+    interval,
+    methods_table,
+    number,
+    p_value,
+    tests_note,
+)
+from baselines.compare import statistics as compare_statistics
+from baselines.plots import learning_curve, plot, plot_designs, plot_learning_curves
+from baselines.spec import METHODS, StudySpec
+from baselines.study import PlannedRun, plan
+from baselines.studydir import (
+    FIG_CURVES,
+    FIG_DESIGNS,
+    FIG_RETURNS,
+    STUDY,
+    STUDY_SPEC,
+    SUMMARY,
+    StudyDir,
+)
+from baselines.sweep import SEARCHES
+from baselines.sweepdir import open_run
+from codesign.envs import check_design_env
+from codesign.presets import DESIGN_FIELDS, PRESETS
+from codesign.record import RunResult
+from codesign.rundir import FINAL, RunDirError
+
+#: What each method is, for the report.
+METHOD_TEXT = {
+    "codesign": "co-design: its final design under its own policy",
+    "retrain": "the learner from scratch on a co-design run's final design",
+    "default": "the learner on the default design",
+    "random": "random designs, one policy each; the best re-evaluated",
+    "bayesopt": "Bayesian optimization, one policy per design; the best re-evaluated",
+}
+#: The methods that learn a design (the others ignore the design-learning fields).
+DESIGN_LEARNING = ("codesign",)
+#: The comparisons of the report: (method, against). Co-design against every other method,
+#: and its designs retrained against the default body (a better body, apart from the policy).
+COMPARISONS = tuple(("codesign", m) for m in METHODS if m != "codesign") + (("retrain", "default"),)
+#: Significance level the report's sentences use (on Holm-corrected p-values).
+ALPHA = 0.05
+
+
+@dataclass
+class StudyResults:
+    """A study's spec, runs and what each found (the report's input).
+
+    Attributes:
+        spec: The spec.
+        runs: The planned runs.
+        results: The result of every finished run, by name.
+        status: ``study.json``'s status of every run, by name.
+        damaged: Why each finished run whose ``final.json`` cannot be read was left out, by
+            name (the message says how to re-make the file).
+    """
+
+    spec: StudySpec
+    runs: list[PlannedRun]
+    results: dict[str, RunResult]
+    status: dict[str, dict[str, Any]]
+    damaged: dict[str, str] = field(default_factory=dict)
+
+    def values(self, env: str, method: str, key: str = "return_mean") -> list[float]:
+        """``key`` of every finished run of ``method`` on ``env``, by seed."""
+        rs = sorted(self.finished(env, method), key=lambda r: r.seed)
+        return [float(getattr(r, key)) for r in rs if getattr(r, key) is not None]
+
+    def finished(self, env: str, method: str) -> list[RunResult]:
+        """The finished runs of ``method`` on ``env``."""
+        return [
+            self.results[r.name]
+            for r in self.runs
+            if r.env_id == env and r.method == method and r.name in self.results
+        ]
+
+
+@dataclass(frozen=True)
+class Report:
+    """What :func:`write_report` wrote.
+
+    Attributes:
+        path: ``summary.md``.
+        damaged: The runs left out because their ``final.json`` is damaged, by name, with what
+            is wrong and how to fix it (empty when every finished run was read).
+    """
+
+    path: str
+    damaged: dict[str, str]
+
+
+def load_results(out: str) -> StudyResults:
+    """The spec, plan and finished results of the study in ``out``.
+
+    A run whose ``final.json`` cannot be read (cut short, edited by hand) is not a result: it is
+    listed in :attr:`StudyResults.damaged`, with status ``damaged``.
+
+    Raises:
+        RunDirError: If ``out`` is not a study directory, or its ``study.json`` is damaged.
+    """
+    study = StudyDir(out)
+    if not study.exists():
+        raise RunDirError(f"{out} does not exist: give the directory of a study (its --out)")
+    state = study.state()
+    if state is None:
+        raise RunDirError(
+            f"{out} is not a study directory: no {STUDY} (`baselines study run` writes it)"
+        )
+    spec = StudySpec.from_dict(state["spec"])
+    runs = plan(spec, out)
+    results, damaged = {}, {}
+    for r in runs:
+        run = open_run(r.out)
+        if run.is_finished:
+            try:
+                results[r.name] = run.final()
+            except RunDirError as err:
+                damaged[r.name] = str(err)
+    status = {r.name: dict(state.get("runs", {}).get(r.name, {"status": "pending"})) for r in runs}
+    for r in runs:
+        if r.name in results:
+            status[r.name]["status"] = "done"
+        elif r.name in damaged:
+            status[r.name].update(status="damaged", error=f"{FINAL} is damaged")
+    return StudyResults(spec, runs, results, status, damaged)
+
+
+def statistics(results: StudyResults, seed: int = stats.BOOTSTRAP_SEED) -> dict[str, Any]:
+    """The report's numbers: a row per env and method, and every comparison, Holm-corrected.
+
+    Those of :func:`baselines.compare.statistics` over the finished runs, with the study's
+    envs and :data:`COMPARISONS` (Holm's family: every comparison of the study, one per test).
+    """
+    finished = [results.results[r.name] for r in results.runs if r.name in results.results]
+    return compare_statistics(finished, COMPARISONS, results.spec.envs, seed)
+
+
+def _reading(c: dict[str, Any], values: StudyResults) -> str:
+    """One plain sentence on a comparison: the means, the difference, what the tests say."""
+    r = c["result"]
+    a, b, env = c["method"], c["against"], c["env_id"]
+    mean_a, mean_b = np.mean(values.values(env, a)), np.mean(values.values(env, b))
+    ratio = f" ({mean_a / mean_b:.2f}x)" if mean_b > 0 else ""
+    head = (
+        f"- {env}, {a} against {b}: {mean_a:,.1f} against {mean_b:,.1f}{ratio}, a difference "
+        f"of {r.difference:+,.1f} (95% CI {interval(r.low, r.high)}); "
+    )
+    welch, mwu = c["welch_p_holm"], c["mwu_p_holm"]
+    if welch is None and mwu is None:
+        return head + "too few seeds for a test."
+    ps = f"Holm-corrected p = {p_value(welch)} (Welch), {p_value(mwu)} (Mann-Whitney)"
+    welch_ok, mwu_ok = welch is not None and welch < ALPHA, mwu is not None and mwu < ALPHA
+    if welch_ok and mwu_ok:
+        verdict = f"{a} is better: significant at {ALPHA} in both tests ({ps})."
+    elif welch_ok or mwu_ok:
+        which = "Welch's test" if welch_ok else "the Mann-Whitney test"
+        verdict = f"significant at {ALPHA} in {which} only ({ps}): not conclusive."
+    elif r.difference > 0:
+        verdict = f"{a} is ahead, but not significantly at {ALPHA} ({ps})."
+    else:
+        verdict = f"no evidence that {a} is better ({ps})."
+    # A rank test cannot go below 1 / C(n_a + n_b, n_a): say so when it is there already.
+    floor = 1.0 / math.comb(r.n_a + r.n_b, r.n_a)
+    if r.mwu_p is not None and r.mwu_p <= floor * (1 + 1e-9):
+        verdict += (
+            f" The Mann-Whitney p-value before correction, {p_value(r.mwu_p)}, is the smallest "
+            f"that {r.n_a} and {r.n_b} seeds allow: only more seeds can make it smaller."
+        )
+    return head + verdict
+
+
+# ------------------------------------------------------------------------------ the settings
+def _flat(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    # design_optim.travel, schedule.warmup, ...: the fields a person would name.
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, dict) and value:
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _json(value: Any) -> str:
+    return json.dumps(value)
+
+
+def _lookup(values: dict[str, Any], dotted: str) -> Any:
+    # The value at a dotted field, or "not a setting" where today's preset has none.
+    for part in dotted.split("."):
+        if not isinstance(values, dict) or part not in values:
+            return "not a setting"
+        values = values[part]
+    return values
+
+
+def method_settings(results: StudyResults) -> list[dict[str, Any]]:
+    """The settings each method ran with, as its finished runs recorded them.
+
+    A run's settings are its ``config.json``'s (a sweep's: its best trial's). Runs of a method
+    with the same settings are one group.
+
+    Returns:
+        One group per env, method and distinct settings, in the report's order: ``env_id``,
+        ``method``, ``seeds``, ``preset`` (the name), ``differs`` (``{field: (value, today's
+        value)}`` for every recorded value unlike today's preset of that name, dotted for
+        nested fields; the design-learning fields only for a method that learns a design; None
+        when no preset has that name today), ``design_learning`` (``{field: value}`` of
+        :data:`~codesign.presets.DESIGN_FIELDS`, for a method that learns a design, else None).
+        Runs whose directory records no settings are left out.
+    """
+    groups: dict[tuple, dict[str, Any]] = {}
+    for r in sorted(results.runs, key=lambda r: (r.env_id, METHODS.index(r.method), r.seed)):
+        if r.name not in results.results:
+            continue
+        try:
+            saved = open_run(r.out).settings()
+        except (RunDirError, KeyError):
+            continue
+        name = saved.get("name")
+        learns = r.method in DESIGN_LEARNING
+        differs = None
+        if name in PRESETS:
+            today = json.loads(_json(PRESETS[name].to_dict()))
+            differs = {}
+            for key, value in _flat(json.loads(_json(saved))).items():
+                if key == "name" or (not learns and key.split(".")[0] in DESIGN_FIELDS):
+                    continue
+                now = _lookup(today, key)
+                if _json(now) != _json(value):
+                    differs[key] = (value, now)
+        design = {k: saved[k] for k in DESIGN_FIELDS if k in saved} if learns else None
+        key = (r.env_id, r.method, name, _json(differs), _json(design))
+        group = groups.setdefault(
+            key,
+            {
+                "env_id": r.env_id,
+                "method": r.method,
+                "seeds": [],
+                "preset": name,
+                "differs": differs,
+                "design_learning": design,
+            },
+        )
+        group["seeds"].append(r.seed)
+    return list(groups.values())
+
+
+def _settings_lines(results: StudyResults) -> list[str]:
+    groups = method_settings(results)
+    lines = [
+        "## Settings",
+        "",
+        "What each method ran with, as its runs recorded it (each run's `config.json`; a "
+        "sweep's, its best trial's): the preset, and every value that differs from today's "
+        "preset of that name. The design-learning fields "
+        f"({', '.join(f'`{f}`' for f in DESIGN_FIELDS)}) apply to co-design only.",
+        "",
+    ]
+    if not groups:
+        return lines + ["No finished run records its settings.", ""]
+    lines += [
+        "| env | method | seeds | preset | values that differ from today's preset |",
+        "|---|---|---|---|---|",
+    ]
+    for g in groups:
+        if g["differs"] is None:
+            differs = "no preset of that name today"
+        elif not g["differs"]:
+            differs = "none"
+        else:
+            differs = "; ".join(
+                f"`{k}` = {_json(v)} (today: {_json(t)})" for k, (v, t) in g["differs"].items()
+            )
+        seeds = ", ".join(map(str, g["seeds"]))
+        lines.append(f"| {g['env_id']} | {g['method']} | {seeds} | `{g['preset']}` | {differs} |")
+    for g in groups:
+        if g["design_learning"] is not None:
+            values = ", ".join(f"`{k}` = {_json(v)}" for k, v in g["design_learning"].items())
+            seeds = ", ".join(map(str, g["seeds"]))
+            what = f"Design learning of {g['method']} on {g['env_id']} (seeds {seeds})"
+            lines += ["", f"{what}: {values}."]
+    return lines + [""]
+
+
+# ------------------------------------------------------------------------------- the summary
+def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list[str]) -> str:
+    """``summary.md``: the tables, what they show, the settings, the figures, the runs."""
+    spec = results.spec
+    lines = ["# Study: does co-design beat the baselines?", ""]
+    if spec.description:
+        lines += [spec.description, ""]
+    T = spec.timesteps
+    lines += [
+        f"Envs: {', '.join(spec.envs)}. Budget T = {T:,} training steps per co-design run, "
+        f"preset `{spec.preset}`"
+        + (f" with {json.dumps(spec.overrides)}" if spec.overrides else "")
+        + " (the values each method ran with are under Settings).",
+    ]
+    for env, kwargs in spec.env_kwargs.items():
+        if kwargs:
+            lines.append(f"Env keywords of {env}: `{json.dumps(kwargs)}`.")
+    lines += ["", "| method | what | seeds | budget |", "|---|---|---|---|"]
+    for method, m in spec.methods.items():
+        if method in SEARCHES:
+            trials = int(round(m["budget"] * T)) // int(round(m["trial_fraction"] * T))
+            budget = (
+                f"{m['budget']:g} T in {trials} trials of {m['trial_fraction']:g} T "
+                f"({int(round(m['trial_fraction'] * T)):,} steps)"
+            )
+        else:
+            budget = "T"
+        if method == "retrain":
+            budget += f" (the final design of `{m['source']}` of the same seed)"
+        seeds = ", ".join(str(s) for s in m["seeds"])
+        lines.append(f"| {method} | {METHOD_TEXT[method]} | {seeds} | {budget} |")
+    lines += [
+        "",
+        "Every final return is the protocol's: the mean over the final evaluation episodes "
+        "(deterministic actions, reset seeds never used by a choice). Random search and Bayesian "
+        "optimization choose their best trial on other episodes and report its re-evaluation. "
+        "Steps used count training and every evaluation episode (pruning, the searches' "
+        "selection episodes, the final score).",
+    ]
+    if results.damaged:
+        lines += [
+            "",
+            "## Damaged runs",
+            "",
+            f"{len(results.damaged)} finished run(s) cannot be read and are left out of every "
+            "number below:",
+            "",
+        ]
+        lines += [f"- `{name}`: {why}" for name, why in results.damaged.items()]
+    lines += [
+        "",
+        "## Final return per method",
+        "",
+        methods_table(numbers),
+        "",
+        "## Comparisons",
+        "",
+        tests_note(numbers),
+        "",
+        comparisons_table(numbers),
+    ]
+    lines += ["", "## What the numbers show", ""]
+    lines += [_reading(c, results) for c in numbers["comparisons"]] or ["- no comparison yet."]
+    lines += [
+        "",
+        "`codesign` against `retrain` separates the body from the policy: the same final "
+        "designs, under co-design's own policy and under a policy trained from scratch for T. "
+        "`retrain` against `default` asks whether co-design's bodies are better bodies when "
+        "each is trained from scratch.",
+        "",
+    ]
+    lines += _settings_lines(results)
+    lines += ["## Figures", ""]
+    captions = {
+        FIG_RETURNS: "Each seed's final return per method (the paper's Fig. 3)",
+        FIG_DESIGNS: "Final designs across seeds per parameter, normalized to the bounds",
+        FIG_CURVES: "Learning curves (training episodes), mean and band over seeds; a search's "
+        "curve is that of its best trial",
+    }
+    lines += [f"![{captions[f]}]({f})\n\n{captions[f]}.\n" for f in figures]
+    lines += [
+        "## Runs",
+        "",
+        "| run | status | final return | sampled-action return | train steps | eval steps "
+        "| wall time |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(results.runs, key=lambda r: (r.env_id, METHODS.index(r.method), r.seed)):
+        entry = results.status.get(r.name, {})
+        if r.name in results.results:
+            x = results.results[r.name]
+            lines.append(
+                f"| {r.name} | done | {x.return_mean:,.1f} +- {x.return_std:,.1f} | "
+                f"{number(x.stochastic_return_mean)} | {x.timesteps_train:,} | "
+                f"{x.timesteps_eval:,} | {duration(x.wall_time_s)} |"
+            )
+        else:
+            why = entry.get("error") or ""
+            why = why.splitlines()[0][:120] if why else ""
+            lines.append(
+                f"| {r.name} | {entry.get('status', 'pending')}{': ' + why if why else ''} "
+                "| | | | | |"
+            )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
+    """Write ``summary.md`` and the figures of the study in ``out``.
+
+    Works on a study in progress too: it reports the finished runs and lists the others. A run
+    whose ``final.json`` is damaged is named in the report and left out of its numbers; the
+    returned :class:`Report` lists it. A figure that cannot be drawn again (the learning curves
+    of an exported study, which keeps no progress logs) is kept as it is.
+
+    Raises:
+        RunDirError: If ``out`` is not a study directory.
+        ValueError: If no run has finished yet (or every finished one is damaged).
+    """
+    results = load_results(out)
+    if not results.results:
+        damaged = "".join(f"\n  {name}: {why}" for name, why in results.damaged.items())
+        raise ValueError(
+            f"no run of the study in {out} has finished yet: nothing to report"
+            + (f"; the finished ones are damaged:{damaged}" if damaged else "")
+        )
+    numbers = statistics(results, seed)
+    study = StudyDir(out)
+    finished = list(results.results.values())
+    figures = []
+    plot(finished, study.figure(FIG_RETURNS))
+    figures.append(FIG_RETURNS)
+    spaces = {
+        env: check_design_env(env, results.spec.env_kwargs.get(env)) for env in results.spec.envs
+    }
+    if any(r.method in ("codesign", "random", "bayesopt") for r in finished):
+        plot_designs(finished, spaces, study.figure(FIG_DESIGNS))
+        figures.append(FIG_DESIGNS)
+    curves: dict[tuple[str, str], list] = {}
+    for r in results.runs:
+        if r.name in results.results:
+            steps, returns = learning_curve(r.out)
+            if len(steps) >= 2:
+                curves.setdefault((r.env_id, r.method), []).append((steps, returns))
+    if curves:
+        labels = {m: f"{m} (best trial)" for m in SEARCHES}
+        plot_learning_curves(curves, study.figure(FIG_CURVES), labels=labels)
+        figures.append(FIG_CURVES)
+    elif os.path.exists(study.figure(FIG_CURVES)):
+        figures.append(FIG_CURVES)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    path = study.write_summary(render_summary(results, numbers, figures))
+    return Report(path, dict(results.damaged))
+
+
+def export(out: str, dest: str) -> list[str]:
+    """Copy what a study keeps in version control: the spec, ``study.json``, the report, and
+    each run's record files (config.json, final.json, a sweep's sweep.json, trials.csv, ...;
+    no policies, checkpoints, TensorBoard files or progress logs).
+
+    Returns:
+        The files written, relative to ``dest``.
+
+    Raises:
+        RunDirError: If ``out`` is not a study directory, has no report yet, or has damaged
+            runs (a damaged record is not copied into version control).
+    """
+    results = load_results(out)
+    study = StudyDir(out)
+    if not os.path.exists(study.file(SUMMARY)):
+        raise RunDirError(f"{out} has no {SUMMARY}: run `baselines study report {out}` first")
+    if results.damaged:
+        raise RunDirError(
+            f"{out} has damaged runs ({', '.join(results.damaged)}); fix them before exporting "
+            f"(`baselines study report {out}` says how)"
+        )
+    names = [STUDY_SPEC, STUDY, SUMMARY] + [
+        f for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES) if os.path.exists(study.figure(f))
+    ]
+    for r in results.runs:
+        run = open_run(r.out)
+        if run.exists():
+            names += [os.path.join(r.name, f) for f in run.record_files()]
+    root = os.path.abspath(out)
+    for name in names:
+        target = os.path.join(dest, name)
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        if name.endswith(".json"):
+            # Paths of the machine the study ran on mean nothing in a repository: written
+            # relative to the study directory instead.
+            with open(study.file(name), encoding="utf-8") as f:
+                record = relative_paths(json.load(f), root)
+            with open(target, "w", encoding="utf-8") as f:
+                json.dump(record, f, indent=2)
+                f.write("\n")
+        else:
+            shutil.copyfile(study.file(name), target)
+    return names
+
+
+def relative_paths(value: Any, root: str) -> Any:
+    """``value`` (a JSON record) with every string that is ``root`` or a path inside it made
+    relative to ``root`` (``"."`` for ``root`` itself), so that a record moved with its study
+    names no path outside it."""
+    if isinstance(value, dict):
+        return {k: relative_paths(v, root) for k, v in value.items()}
+    if isinstance(value, list):
+        return [relative_paths(v, root) for v in value]
+    if isinstance(value, str) and (value == root or value.startswith(root + os.sep)):
+        return os.path.relpath(value, root)
+    return value

@@ -1,0 +1,400 @@
+"""A study's spec: the TOML file that says what a study runs, checked whole before anything runs.
+
+A study is written as a TOML spec (read with the standard library's ``tomllib``)::
+
+    description = "MorphHopper-v0 at 1M steps"   # optional, shown in the report
+    envs = ["MorphHopper-v0"]
+    timesteps = 1_000_000          # T: the training budget of a co-design run
+    preset = "default"             # optional (the default preset)
+
+    [overrides]                    # optional: preset fields for every run
+    eval_episodes = 100
+
+    [env_kwargs."MorphHopper-v0"]  # optional: env keywords of every run of that env
+    healthy_reward = 0.5
+
+    [methods.codesign]
+    seeds = [0, 1, 2]
+    [methods.default]              # the learner (PPO) on the default body for T
+    seeds = [0, 1, 2]
+    [methods.retrain]              # the learner from scratch for T on co-design's final design
+    seeds = [0, 1, 2]              # (of the co-design run of the same seed)
+    [methods.random]
+    seeds = [0, 1, 2]
+    budget = 3                     # the whole sweep: 3 T (default 3, the paper's allowance)
+    trial_fraction = 0.1           # one trial: T / 10 (default), so 30 trials
+    [methods.bayesopt]
+    seeds = [0, 1, 2]
+    budget = 1                     # the whole sweep: T (default 1, the paper's), 10 trials
+
+Every method table may also hold ``overrides`` (preset fields for that method's runs, on top of
+the spec's); ``retrain`` may name its ``source`` method (default ``codesign``). :func:`parse_spec`
+checks a spec whole: every env is made, every method's settings resolved and its budget checked
+against them; what is wrong is reported with the file's line (:mod:`baselines.tomlkeys`) and
+how to fix it. :class:`StudySpec` is the checked spec; ``study.json`` keeps its JSON form.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from baselines.sweep import (
+    BAYESOPT_BUDGET_FACTOR,
+    DESIGN_FRACTION,
+    RANDOM_BUDGET_FACTOR,
+    SEARCHES,
+    smallest_budget,
+)
+from baselines.tomlkeys import KeyLines
+from codesign.envs import check_design_env, check_env_kwargs
+from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, resolve_settings
+
+#: The methods a study can run, in the order of its report (and of every table and plot of
+#: runs, :mod:`baselines.compare`).
+METHODS = ("codesign", "retrain", "default", "random", "bayesopt")
+#: The sweep budgets of the searches, as multiples of T, when the spec gives none.
+BUDGET_FACTORS = {"random": RANDOM_BUDGET_FACTOR, "bayesopt": BAYESOPT_BUDGET_FACTOR}
+#: Keys of a spec, and of its method tables.
+SPEC_KEYS = ("description", "envs", "timesteps", "preset", "overrides", "env_kwargs", "methods")
+METHOD_KEYS = {
+    "codesign": ("seeds", "overrides"),
+    "default": ("seeds", "overrides"),
+    "retrain": ("seeds", "overrides", "source"),
+    "random": ("seeds", "overrides", "budget", "trial_fraction"),
+    "bayesopt": ("seeds", "overrides", "budget", "trial_fraction"),
+}
+
+
+class SpecError(ValueError):
+    """A study spec that cannot run; the message names the file, the line and the key."""
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated study spec (see the module docstring); :meth:`to_dict` is its JSON form.
+
+    Attributes:
+        envs: Env ids.
+        timesteps: T, the training budget of a co-design run.
+        preset: The preset every run starts from.
+        overrides: Preset fields for every run.
+        env_kwargs: Env keywords per env id (every env listed; ``{}`` for none).
+        methods: Per method: ``seeds``, ``overrides`` (the spec's merged with the method's),
+            and for the searches ``budget`` and ``trial_fraction``, for ``retrain``
+            ``source``.
+        description: Free text for the report.
+    """
+
+    envs: tuple[str, ...]
+    timesteps: int
+    preset: str
+    overrides: dict[str, Any]
+    env_kwargs: dict[str, dict[str, Any]]
+    methods: dict[str, dict[str, Any]]
+    description: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready copy (what ``study.json`` keeps)."""
+        return json.loads(
+            json.dumps(
+                {
+                    "description": self.description,
+                    "envs": list(self.envs),
+                    "timesteps": self.timesteps,
+                    "preset": self.preset,
+                    "overrides": self.overrides,
+                    "env_kwargs": self.env_kwargs,
+                    "methods": self.methods,
+                }
+            )
+        )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> StudySpec:
+        """The inverse of :meth:`to_dict`."""
+        return cls(
+            envs=tuple(data["envs"]),
+            timesteps=int(data["timesteps"]),
+            preset=data["preset"],
+            overrides=dict(data["overrides"]),
+            env_kwargs={k: dict(v) for k, v in data["env_kwargs"].items()},
+            methods={k: dict(v) for k, v in data["methods"].items()},
+            description=data.get("description", ""),
+        )
+
+
+class _Checker:
+    def __init__(self, text: str, source: str) -> None:
+        self.lines = KeyLines(text)
+        self.source = source
+
+    def fail(self, path: tuple[str, ...], message: str) -> SpecError:
+        line = self.lines.line(path)
+        where = f"{self.source}:{line}" if line is not None else self.source
+        return SpecError(f"{where}: {message}")
+
+
+def _whole(value: Any) -> int | None:
+    # TOML writes 1e6 as a float; a whole float is a step count too.
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and math.isfinite(value) and value == int(value):
+        return int(value)
+    return None
+
+
+def load_spec(path: str) -> tuple[StudySpec, str]:
+    """Read and check the spec at ``path``; return it and its text.
+
+    Raises:
+        SpecError: If the file cannot be read or the spec is wrong (see :func:`parse_spec`).
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as err:
+        raise SpecError(f"cannot read the study spec {path}: {err}") from None
+    return parse_spec(text, path), text
+
+
+def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
+    """Check a study spec whole, before anything runs.
+
+    Every env is made once (with its env keywords), every method's settings are resolved and
+    its budget checked against them (a co-design schedule needs a rollout per phase, a trial at
+    least one rollout), retrain seeds must have their source runs.
+
+    Args:
+        text: The TOML text.
+        source: The file's name, for messages.
+
+    Raises:
+        SpecError: With ``source:line:`` and what is wrong with which key, and how to fix it.
+    """
+    check = _Checker(text, source)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SpecError(f"{source}: not valid TOML: {err}") from None
+    for key in data:
+        if key not in SPEC_KEYS:
+            raise check.fail((key,), f"unknown key {key!r}; a study spec has {list(SPEC_KEYS)}")
+    for key in ("envs", "timesteps", "methods"):
+        if key not in data:
+            raise SpecError(f"{source}: the spec has no {key!r}; see `baselines study run -h`")
+
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise check.fail(("description",), "description must be a string")
+    envs = data["envs"]
+    if isinstance(envs, str):
+        envs = [envs]
+    if not isinstance(envs, list) or not envs or not all(isinstance(e, str) for e in envs):
+        raise check.fail(("envs",), f'envs = {envs!r} must list env ids: envs = ["MorphHopper-v0"]')
+    if len(set(envs)) != len(envs):
+        raise check.fail(("envs",), f"envs = {envs!r} names an env twice")
+    timesteps = _whole(data["timesteps"])
+    if timesteps is None or timesteps <= 0:
+        raise check.fail(
+            ("timesteps",),
+            f"timesteps = {data['timesteps']!r} must be a positive whole number of steps, such "
+            "as 1_000_000 or 1e6",
+        )
+    preset = data.get("preset", DEFAULT_PRESET)
+    if preset not in PRESETS:
+        raise check.fail(("preset",), f"preset = {preset!r} must be one of {sorted(PRESETS)}")
+
+    env_kwargs = _check_env_kwargs(check, data.get("env_kwargs", {}), envs)
+    overrides = _check_overrides(check, preset, data.get("overrides", {}), ("overrides",))
+
+    methods = data["methods"]
+    if not isinstance(methods, dict) or not methods:
+        raise check.fail(("methods",), "methods must hold at least one [methods.NAME] table")
+    checked: dict[str, dict[str, Any]] = {}
+    for name, table in methods.items():
+        checked[name] = _check_method(check, name, table, preset, overrides, timesteps)
+    if "retrain" in checked:
+        _check_retrain(check, checked)
+    return StudySpec(
+        envs=tuple(envs),
+        timesteps=timesteps,
+        preset=preset,
+        overrides=overrides,
+        env_kwargs={env: env_kwargs.get(env, {}) for env in envs},
+        methods={m: checked[m] for m in METHODS if m in checked},
+        description=description,
+    )
+
+
+def _check_env_kwargs(check: _Checker, table: Any, envs: list[str]) -> dict[str, dict]:
+    if not isinstance(table, dict):
+        raise check.fail(
+            ("env_kwargs",), 'env_kwargs must be a table per env: [env_kwargs."MorphHopper-v0"]'
+        )
+    for env in table:
+        if env not in envs:
+            raise check.fail(("env_kwargs", env), f"env_kwargs.{env}: {env!r} is not in envs")
+        if not isinstance(table[env], dict):
+            raise check.fail(
+                ("env_kwargs", env),
+                f'env_kwargs."{env}" must be a table of keywords, such as healthy_reward = 0.5',
+            )
+    for env in envs:
+        try:
+            check_design_env(env)
+        except ValueError as err:
+            raise check.fail(("envs",), f"envs: {err}") from None
+        if table.get(env):
+            try:
+                check_design_env(env, check_env_kwargs(table[env]))
+            except ValueError as err:
+                raise check.fail(("env_kwargs", env), f'env_kwargs."{env}": {err}') from None
+    return {env: dict(kwargs) for env, kwargs in table.items()}
+
+
+def _check_overrides(
+    check: _Checker, preset: str, overrides: Any, path: tuple[str, ...], base: dict | None = None
+) -> dict[str, Any]:
+    dotted = ".".join(path)
+    if not isinstance(overrides, dict):
+        raise check.fail(path, f"{dotted} must be a table of preset fields")
+    given = {}
+    for key, value in overrides.items():
+        given[key], problem = _field_value(key, value)
+        if problem is not None:
+            raise check.fail(path + (key,), f"{dotted}.{key} = {value!r} {problem}")
+        try:
+            settings = resolve_settings(preset, **{**(base or {}), key: given[key]})
+            settings.schedule.validate(2**62, settings.rollout_size)  # the fractions alone
+        except (ValueError, TypeError) as err:
+            raise check.fail(path + (key,), f"{dotted}.{key} = {value!r}: {err}") from None
+    merged = {**(base or {}), **given}
+    try:
+        resolve_settings(preset, **merged)
+    except (ValueError, TypeError) as err:
+        raise check.fail(path, f"{dotted}: {err}") from None
+    return merged
+
+
+def _field_value(key: str, value: Any) -> tuple[Any, str | None]:
+    """A preset field's value as the field takes it (a whole float is an int: TOML writes
+    ``1e5`` as a float), and what is wrong with its type (None: nothing). TOML has types; a
+    number written as a string would otherwise fail later, with a message about ``>``."""
+    hints = typing.get_type_hints(Preset)
+    if key not in hints:
+        return value, None  # an unknown field: resolve_settings says so, with the valid names
+    hint = hints[key]
+    allowed = {t for t in (typing.get_args(hint) or (hint,)) if isinstance(t, type)}
+    if bool in allowed:
+        return value, None if isinstance(value, bool) else "must be true or false"
+    if int in allowed:
+        whole = _whole(value)
+        return (value, "must be a whole number") if whole is None else (whole, None)
+    if float in allowed:
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        return value, None if number else "must be a number"
+    if str in allowed:
+        return value, None if isinstance(value, str) else "must be a string"
+    return value, None  # tuples and nested settings: checked by resolve_settings
+
+
+def _check_method(
+    check: _Checker, name: str, table: Any, preset: str, overrides: dict, timesteps: int
+) -> dict[str, Any]:
+    path = ("methods", name)
+    if name not in METHOD_KEYS:
+        raise check.fail(path, f"unknown method {name!r}; the methods are {list(METHODS)}")
+    if not isinstance(table, dict):
+        raise check.fail(path, f"methods.{name} must be a table: [methods.{name}]")
+    for key in table:
+        if key not in METHOD_KEYS[name]:
+            raise check.fail(
+                path + (key,),
+                f"unknown key {key!r} in [methods.{name}]; it takes {list(METHOD_KEYS[name])}",
+            )
+    if "seeds" not in table:
+        raise check.fail(path, f"[methods.{name}] has no seeds; list them: seeds = [0, 1, 2]")
+    seeds = table["seeds"]
+    whole = [_whole(s) for s in seeds] if isinstance(seeds, list) else [None]
+    if not seeds or any(s is None or s < 0 for s in whole):
+        raise check.fail(
+            path + ("seeds",),
+            f"methods.{name}.seeds = {seeds!r} must list seeds, whole numbers >= 0: [0, 1, 2]",
+        )
+    if len(set(whole)) != len(whole):
+        raise check.fail(path + ("seeds",), f"methods.{name}.seeds = {seeds!r} repeats a seed")
+    merged = _check_overrides(
+        check, preset, table.get("overrides", {}), path + ("overrides",), overrides
+    )
+    settings = resolve_settings(preset, **merged)
+    out: dict[str, Any] = {"seeds": whole, "overrides": merged}
+    if name == "codesign":
+        try:
+            settings.schedule.validate(timesteps, settings.rollout_size)
+        except ValueError as err:
+            raise check.fail(("timesteps",), f"timesteps for methods.codesign: {err}") from None
+    elif name in ("default", "retrain"):
+        if timesteps < settings.rollout_size:
+            raise check.fail(
+                ("timesteps",),
+                f"timesteps = {timesteps} is less than one rollout of methods.{name}'s "
+                f"learner ({settings.algo}: {settings.rollout_size} steps); use timesteps = "
+                f"{settings.rollout_size} or more, or fewer envs or steps per rollout",
+            )
+    elif name in SEARCHES:
+        budget = table.get("budget", BUDGET_FACTORS[name])
+        fraction = table.get("trial_fraction", DESIGN_FRACTION)
+        for key, value in (("budget", budget), ("trial_fraction", fraction)):
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise check.fail(
+                    path + (key,), f"methods.{name}.{key} = {value!r} must be a positive number"
+                )
+        total, trial = int(round(budget * timesteps)), int(round(fraction * timesteps))
+        if trial < settings.rollout_size:
+            raise check.fail(
+                path + ("trial_fraction",),
+                f"methods.{name}: a trial of trial_fraction x timesteps = {trial} steps is less "
+                f"than one rollout of the learner ({settings.algo}: {settings.rollout_size} "
+                f"steps); raise trial_fraction, or timesteps (to at least "
+                f"{smallest_budget(fraction, settings.rollout_size, round)} at this "
+                "trial_fraction)",
+            )
+        if total < trial:
+            raise check.fail(
+                path + ("budget",),
+                f"methods.{name}: the sweep's budget x timesteps = {total} steps is less than one "
+                f"trial ({trial} steps); raise budget or lower trial_fraction",
+            )
+        out.update(budget=float(budget), trial_fraction=float(fraction))
+    if name == "retrain":
+        out["source"] = table.get("source", "codesign")
+    return out
+
+
+def _check_retrain(check: _Checker, methods: dict[str, dict[str, Any]]) -> None:
+    source = methods["retrain"]["source"]
+    path = ("methods", "retrain", "source")
+    if source not in METHODS or source == "retrain":
+        others = [m for m in METHODS if m != "retrain"]
+        raise check.fail(path, f"methods.retrain.source = {source!r} must be one of {others}")
+    if source not in methods:
+        raise check.fail(
+            path if check.lines.line(path) else ("methods", "retrain"),
+            f"methods.retrain retrains the final designs of methods.{source}, which the spec "
+            f"does not run; add [methods.{source}] with the same seeds",
+        )
+    missing = [s for s in methods["retrain"]["seeds"] if s not in methods[source]["seeds"]]
+    if missing:
+        raise check.fail(
+            ("methods", "retrain", "seeds"),
+            f"methods.retrain.seeds has {missing}, for which methods.{source} has no run to "
+            f"retrain (its seeds are {methods[source]['seeds']})",
+        )

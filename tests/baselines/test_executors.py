@@ -1,0 +1,42 @@
+"""Executors: the Ray executor gives the records of the local one."""
+
+import json
+
+import pytest
+
+from baselines import LocalExecutor, RayExecutor, run_baseline
+from tests.baselines.synthetic import SPACE, quadratic_trial, reevaluation
+
+
+def synthetic(out, executor=None, **budgets):
+    """A random search of synthetic trials (no env, no learner); its final.json record."""
+    executor = executor if executor is not None else LocalExecutor(2)
+    return run_baseline(
+        "random", "Synthetic-v0", 1000, seed=0, out=str(out), trial_fn=quadratic_trial,
+        space=SPACE, reevaluate_fn=reevaluation, executor=executor, n_envs=1, n_steps=16,
+        batch_size=16, **budgets,
+    ).to_dict()  # fmt: skip
+
+
+@pytest.mark.heavy
+def test_ray_executor_gives_the_records_of_the_local_one(tmp_path):
+    local = synthetic(tmp_path / "local", design_timesteps=250, total_timesteps=1000)
+    ray_executor = RayExecutor(num_cpus=2)
+    try:
+        remote = synthetic(
+            tmp_path / "ray",
+            design_timesteps=250,
+            total_timesteps=1000,
+            executor=ray_executor,
+        )
+    finally:
+        ray_executor.close()
+    # Equal but for the wall time, which now includes the re-evaluation's.
+    assert local.pop("wall_time_s") > 0 and remote.pop("wall_time_s") > 0
+    assert local == remote
+    for trial in ("t000", "t003"):
+        with open(tmp_path / "local" / "trials" / trial / "final.json") as f:
+            a = json.load(f)
+        with open(tmp_path / "ray" / "trials" / trial / "final.json") as f:
+            b = json.load(f)
+        assert a == b

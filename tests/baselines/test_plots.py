@@ -1,0 +1,29 @@
+"""Pictures of runs: Fig. 3, the final designs, the learning curves."""
+
+import os
+
+import pytest
+
+from baselines import load_runs, plot
+from baselines.plots import learning_curve, plot_designs, plot_learning_curves
+from codesign.envs import check_design_env
+from tests.codesign.toy import ENV_ID as TOY_ID
+
+
+@pytest.mark.heavy
+def test_the_pictures_of_codesign_and_baseline_runs(baseline_runs, toy_codesign_run):
+    root, default, rnd = baseline_runs
+    runs = load_runs([toy_codesign_run, default, rnd])
+    figure = plot(runs, str(root / "fig3.png"))
+    assert len(figure.axes) == 2 and os.path.getsize(root / "fig3.png") > 1000
+    spaces = {env: check_design_env(env) for env in ("MorphHopper-v0", TOY_ID)}
+    figure = plot_designs(runs, spaces, str(root / "designs.png"))
+    assert len(figure.axes) == 2  # co-design's env and random search's
+    with pytest.raises(ValueError, match="no finished run"):
+        plot_designs(runs, spaces, methods=("bayesopt",))
+    steps, returns = learning_curve(rnd)  # a sweep's: its best trial's
+    assert len(steps) == len(returns) >= 1 and steps[-1] <= 1024
+    figure = plot_learning_curves({(TOY_ID, "codesign"): [learning_curve(toy_codesign_run)]})
+    assert len(figure.axes) == 1
+    with pytest.raises(ValueError, match="no learning curves"):
+        plot_learning_curves({})

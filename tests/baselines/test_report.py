@@ -1,0 +1,205 @@
+"""A study's report: scipy's statistics, damaged runs, the settings of every method, and the
+committed study's report made again with the same numbers."""
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+from scipy import stats as scipy_stats
+
+from baselines import cli, stats
+from baselines.executors import SerialExecutor
+from baselines.report import export, load_results, statistics, write_report
+from baselines.study import run_study
+from codesign.presets import get_preset, resolve_settings
+from codesign.rundir import RunDirError
+from tests.baselines import study_fns
+from tests.baselines.study_fns import write
+from tests.codesign.toy import ENV_ID as TOY_ID
+
+CONSTRUCTED = f"""\
+envs = ["{TOY_ID}"]
+timesteps = 8192
+[overrides]
+n_envs = 4
+n_steps = 64
+batch_size = 128
+[methods.codesign]
+seeds = [0, 1, 2, 3, 4]
+[methods.retrain]
+seeds = [0, 1, 2, 3, 4]
+[methods.default]
+seeds = [0, 1, 2, 3, 4]
+[methods.random]
+seeds = [0, 1, 2]
+trial_fraction = 0.5
+[methods.bayesopt]
+seeds = [0, 1, 2]
+trial_fraction = 0.5
+"""
+
+
+def holm_by_hand(ps):
+    order = np.argsort(ps)
+    adjusted, running = np.empty(len(ps)), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(ps) - rank) * ps[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def test_the_report_s_statistics_are_scipy_s_on_constructed_numbers(tmp_path, capsys):
+    spec = write(tmp_path / "spec.toml", CONSTRUCTED)
+    out = str(tmp_path / "study")
+    run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
+    assert cli.main(["study", "report", out]) == 0
+    summary = (tmp_path / "study" / "summary.md").read_text()
+    numbers = statistics(load_results(out))
+    values = study_fns.VALUES
+    rows = {row["method"]: row for row in numbers["methods"]}
+    for method, row in rows.items():
+        x = np.array(values[method])
+        expected = scipy_stats.bootstrap(
+            (x,), np.mean, n_resamples=stats.BOOTSTRAP_RESAMPLES, method="percentile",
+            rng=np.random.default_rng(stats.BOOTSTRAP_SEED),
+        ).confidence_interval  # fmt: skip
+        m = row["mean"]
+        assert m.mean == pytest.approx(x.mean()) and m.low < m.mean < m.high
+        assert (m.low, m.high) == pytest.approx((expected.low, expected.high))
+        assert row["stochastic_mean"] == pytest.approx(x.mean() - 10.0)
+        assert row["timesteps_eval"] == pytest.approx(1000 + np.mean(range(len(x))))
+        assert f"{m.mean:,.1f} [{m.low:,.1f}, {m.high:,.1f}]" in summary
+    pairs = [(c["method"], c["against"]) for c in numbers["comparisons"]]
+    assert pairs == [("codesign", m) for m in ("retrain", "default", "random", "bayesopt")] + [
+        ("retrain", "default")
+    ]
+    welch, mwu = [], []
+    for c in numbers["comparisons"]:
+        a, b = values[c["method"]], values[c["against"]]
+        w = scipy_stats.ttest_ind(a, b, equal_var=False, alternative="greater")
+        u = scipy_stats.mannwhitneyu(a, b, alternative="greater")
+        r = c["result"]
+        assert r.difference == pytest.approx(np.mean(a) - np.mean(b))
+        assert r.welch_t == pytest.approx(w.statistic) and r.welch_p == pytest.approx(w.pvalue)
+        assert r.mwu_u == pytest.approx(u.statistic) and r.mwu_p == pytest.approx(u.pvalue)
+        assert r.low < r.difference < r.high
+        welch.append(w.pvalue)
+        mwu.append(u.pvalue)
+    assert [c["welch_p_holm"] for c in numbers["comparisons"]] == pytest.approx(holm_by_hand(welch))
+    assert [c["mwu_p_holm"] for c in numbers["comparisons"]] == pytest.approx(holm_by_hand(mwu))
+    for c in numbers["comparisons"]:
+        assert f"{c['welch_p_holm']:.3f}" in summary and f"{c['mwu_p_holm']:.3f}" in summary
+    # co-design's 5 seeds are clearly above the searches', not above the default body's
+    readings = summary.split("## What the numbers show")[1].split("##")[0]
+    lines = {line.split(": ")[0].split(", ")[1]: line for line in readings.split("\n- ")[1:]}
+    assert "codesign is ahead, but not significantly" in lines["codesign against default"]
+    # Welch's test separates co-design from the searches; with 5 and 3 seeds the rank test
+    # cannot (its smallest p-value, 1/56, times Holm's 5 is above 0.05), and the report says so.
+    assert "in Welch's test only" in lines["codesign against random"]
+    assert "the smallest that 5 and 3 seeds allow" in lines["codesign against random"]
+    assert "no evidence that retrain is better" in lines["retrain against default"]
+    assert os.path.exists(tmp_path / "study" / "designs.png")
+    assert not os.path.exists(tmp_path / "study" / "learning_curves.png")  # no progress kept
+
+
+def test_a_study_dir_that_is_not_one_is_refused(tmp_path, capsys):
+    assert cli.main(["study", "report", str(tmp_path)]) == 2
+    assert "not a study directory: no study.json" in capsys.readouterr().err
+
+
+def constructed_study(tmp_path):
+    spec = write(tmp_path / "spec.toml", CONSTRUCTED)
+    out = str(tmp_path / "study")
+    run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
+    return out
+
+
+def test_a_damaged_run_is_named_left_out_and_the_command_fails(tmp_path, capsys):
+    out = constructed_study(tmp_path)
+    damaged = study_fns.name("codesign", 2)
+    final = os.path.join(out, damaged, "final.json")
+    text = open(final).read()
+    with open(final, "w") as f:
+        f.write(text[: len(text) // 2])  # cut short, as a crash or a full disk would
+    written = write_report(out)
+    assert list(written.damaged) == [damaged] and "not valid JSON" in written.damaged[damaged]
+    summary = open(written.path).read()
+    assert "## Damaged runs" in summary and f"- `{damaged}`: {final} is damaged" in summary
+    assert f"| {damaged} | damaged: final.json is damaged |" in summary
+    # The rest is reported: co-design over its four readable seeds.
+    rest = [v for s, v in enumerate(study_fns.VALUES["codesign"]) if s != 2]
+    row = next(r for r in statistics(load_results(out))["methods"] if r["method"] == "codesign")
+    assert row["seeds"] == [0, 1, 3, 4] and row["mean"].mean == pytest.approx(np.mean(rest))
+    assert f"| codesign | 4 (0, 1, 3, 4) | {np.mean(rest):,.1f} [" in summary
+    # The command says which run and how to fix it, exits non-zero, and exports nothing.
+    assert cli.main(["study", "report", out, "--export", str(tmp_path / "kept")]) == 1
+    captured = capsys.readouterr()
+    assert f"report: {written.path}" in captured.out
+    assert f"{damaged}: {final} is damaged" in captured.err
+    assert f"baselines study run {os.path.join(out, 'spec.toml')} --out {out}" in captured.err
+    assert "Nothing was exported" in captured.err and not (tmp_path / "kept").exists()
+    with pytest.raises(RunDirError, match="damaged runs"):
+        export(out, str(tmp_path / "kept"))
+    # Re-made (here: the run again), the report is whole and the command succeeds.
+    os.remove(final)
+    run_study(os.path.join(out, "spec.toml"), out, SerialExecutor(), study_fns.constructed_run)
+    assert cli.main(["study", "report", out]) == 0
+    assert "Damaged" not in open(written.path).read()
+
+
+def test_the_report_states_the_settings_every_method_ran_with(tmp_path):
+    out = constructed_study(tmp_path)
+    # The runs' records: co-design ran at a former default (travel 1), the baselines did too
+    # (a design-learning value, which does not apply to them).
+    former = resolve_settings("default", n_envs=4, n_steps=64, batch_size=128).to_dict()
+    former["design_optim"]["travel"] = 1.0
+    for r in load_results(out).runs:
+        retired = {"retired_field": 3} if r.method == "bayesopt" else {}  # a field since removed
+        with open(os.path.join(r.out, "config.json"), "w") as f:
+            json.dump({"preset": {**former, **retired}}, f)
+    summary = open(write_report(out).path).read()
+    settings = summary.split("## Settings")[1].split("## Figures")[0]
+    today = get_preset("default")
+    changed = (
+        f"`n_envs` = 4 (today: {today.n_envs}); `n_steps` = 64 (today: {today.n_steps}); "
+        f"`batch_size` = 128 (today: {today.batch_size})"
+    )
+    lines = {line.split(" | ")[1]: line for line in settings.splitlines() if line.startswith("| ")}
+    assert lines["codesign"].endswith(
+        f"| `default` | {changed}; `design_optim.travel` = 1.0 (today: "
+        f"{today.design_optim.travel}) |"
+    )
+    for method in ("retrain", "default", "random"):
+        assert lines[method].endswith(f"| `default` | {changed} |"), lines[method]
+    assert lines["bayesopt"].endswith(f'{changed}; `retired_field` = 3 (today: "not a setting") |')
+    assert "Design learning of codesign on " in settings and '"travel": 1.0' in settings
+    assert "`schedule` = {" in settings and "`design_batch` = 64" in settings
+    # Without records, the report says so.
+    for r in load_results(out).runs:
+        os.remove(os.path.join(r.out, "config.json"))
+    assert "No finished run records its settings." in open(write_report(out).path).read()
+
+
+COMMITTED = os.path.join(os.path.dirname(__file__), "..", "..", "results", "hopper-1m")
+
+
+def test_the_committed_study_s_report_is_made_again_with_its_numbers(tmp_path):
+    copy = tmp_path / "hopper-1m"
+    shutil.copytree(COMMITTED, copy)
+    before = (copy / "summary.md").read_text()
+    written = write_report(str(copy))
+    after = open(written.path).read()
+    assert not written.damaged
+
+    def section(text, title):
+        return text.split(f"## {title}")[1].split("\n## ")[0]
+
+    for title in ("Final return per method", "Comparisons", "What the numbers show", "Runs"):
+        assert section(after, title) == section(before, title)
+    # It ran at a former default: the settings say so, from the runs' config.json files.
+    settings = section(after, "Settings")
+    assert '"travel": 1.0' in settings and "`design_optim.travel` = 1.0" in settings
+    # An exported study keeps no progress logs: its learning curves stay as they were drawn.
+    assert "](learning_curves.png)" in after and (copy / "learning_curves.png").exists()

@@ -1,0 +1,115 @@
+"""A study's spec: every mistake refused with its line before anything runs, and a good spec
+normalized."""
+
+import re
+
+import pytest
+
+from baselines.executors import SerialExecutor
+from baselines.spec import SpecError, parse_spec
+from baselines.study import run_study
+from tests.baselines import study_fns
+from tests.baselines.study_fns import write
+
+GOOD = """\
+envs = ["MorphHopper-v0"]
+timesteps = 100_000
+
+[overrides]
+n_envs = 2
+
+[methods.codesign]
+seeds = [0, 1]
+
+[methods.retrain]
+seeds = [0, 1]
+
+[methods.random]
+seeds = [0]
+budget = 3
+"""
+
+
+@pytest.mark.parametrize(
+    "old, new, line, words",
+    [
+        ("[methods.random]", "[methods.grid]", 13, ["unknown method 'grid'", "codesign"]),
+        ('"MorphHopper-v0"', '"NoSuch-v0"', 1, ["envs: unknown env id 'NoSuch-v0'"]),
+        ("seeds = [0]\n", "", 13, ["[methods.random] has no seeds", "seeds = [0"]),
+        ("seeds = [0]\n", "seeds = []\n", 14, ["methods.random.seeds = [] must list seeds"]),
+        ("100_000", "0", 2, ["timesteps = 0 must be a positive whole number"]),
+        ("100_000", "1000", 2, ["timesteps for methods.codesign", "too small"]),
+        ("budget = 3", "budget = 3\ntrial_fraction = 0.001", 16, ["less than one rollout"]),
+        ("budget = 3", "budget = 0.05", 15, ["less than one trial", "raise budget"]),
+        ("budget = 3", "budget = 'lots'", 15, ["budget = 'lots' must be a positive number"]),
+        ("n_envs = 2", "n_envs = 2\nn_evns = 4", 6, ["overrides.n_evns", "unknown setting"]),
+        ("n_envs = 2", "n_envs = -2", 5, ["overrides.n_envs = -2", "must be positive"]),
+        (
+            "seeds = [0, 1]\n\n[methods.random]",
+            "seeds = [0, 7]\n\n[methods.random]",
+            11,
+            ["retrain.seeds has [7]", "no run to retrain"],
+        ),  # fmt: skip
+        ("[methods.retrain]", "[methods.retrain]\nbatch = 4", 11, ["unknown key 'batch'"]),
+        (
+            "[overrides]",
+            '[env_kwargs."MorphHopper-v0"]\nfoo = 1\n\n[overrides]',
+            4,
+            ["refuses env_kwargs={'foo': 1}"],
+        ),  # fmt: skip
+        (
+            "[overrides]",
+            '[env_kwargs."MorphAnt-v0"]\nfoo = 1\n\n[overrides]',
+            4,
+            ["'MorphAnt-v0' is not in envs"],
+        ),  # fmt: skip
+        (
+            "[overrides]",
+            '[env_kwargs."MorphHopper-v0"]\ndesign = [1]\n\n[overrides]',
+            4,
+            ["cannot set ['design']"],
+        ),  # fmt: skip
+        ("timesteps = 100_000", "timesteps = 100_000\nworkers = 2", 3, ["unknown key 'workers'"]),
+        ("[methods.codesign]", "[methods.codesign", 7, ["not valid TOML", "line 7"]),
+    ],
+)
+def test_a_bad_spec_is_refused_with_the_line_that_is_wrong(tmp_path, old, new, line, words):
+    assert old in GOOD
+    text = GOOD.replace(old, new, 1)
+    spec = write(tmp_path / "spec.toml", text)
+    with pytest.raises(SpecError) as err:
+        run_study(spec, str(tmp_path / "study"), SerialExecutor(), study_fns.constructed_run)
+    message = str(err.value)
+    if "not valid TOML" not in message:
+        assert message.startswith(f"{spec}:{line}: "), message
+    for word in words:
+        assert word in message, message
+    assert not (tmp_path / "study").exists()
+
+
+def test_a_good_spec_is_normalized():
+    spec = parse_spec(GOOD)
+    assert spec.timesteps == 100_000 and spec.preset == "default"
+    assert spec.env_kwargs == {"MorphHopper-v0": {}}
+    assert spec.methods["random"] == {
+        "seeds": [0], "overrides": {"n_envs": 2}, "budget": 3.0, "trial_fraction": 0.1,
+    }  # fmt: skip
+    assert spec.methods["retrain"]["source"] == "codesign"
+    assert list(spec.methods) == ["codesign", "retrain", "random"]
+
+
+def test_a_spec_of_runs_smaller_than_a_rollout_says_the_smallest_timesteps():
+    # GOOD's n_envs = 2: a rollout of 2 x 256 steps; a trial of 0.001 T = 100 steps is short.
+    short = GOOD.replace("budget = 3", "budget = 3\ntrial_fraction = 0.001")
+    with pytest.raises(SpecError) as err:
+        parse_spec(short)
+    message = str(err.value)
+    assert "less than one rollout of the learner (ppo: 512 steps)" in message, message
+    smallest = int(re.search(r"timesteps \(to at least (\d+) at this trial_fraction", message)[1])
+    parse_spec(short.replace("100_000", str(smallest)))  # enough ...
+    with pytest.raises(SpecError, match="less than one rollout"):
+        parse_spec(short.replace("100_000", str(smallest - 1)))  # ... and the least
+    one = 'envs = ["MorphHopper-v0"]\ntimesteps = 100\n[methods.default]\nseeds = [0]\n'
+    with pytest.raises(SpecError, match=r"spec.toml:2: timesteps = 100 is less than one rollout "
+                       r".*\(ppo: 2048 steps\); use timesteps = 2048 or more"):  # fmt: skip
+        parse_spec(one)
