@@ -13,7 +13,7 @@ LINTED := gym_morph codesign baselines benchmarks tests setup.py
 # The demo: a short co-design run of the Hopper at the `small` preset (under 3 minutes on 2 cores,
 # install included), then its pictures: the gait's filmstrip and the design's evolution.
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
-DEMO_ARGS ?= --preset small --timesteps 150000 --seed 0 --eval-episodes 20 \
+DEMO_ARGS ?= --preset small --timesteps 400000 --seed 0 --eval-episodes 20 \
 	--stochastic-eval-episodes 10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"

@@ -24,6 +24,7 @@ def _modules():
 MODULES = sorted(_modules())
 
 
+@pytest.mark.heavy
 def test_every_module_imports_alone_in_a_fresh_interpreter():
     # A module that is part of an import circle fails when it is the first one imported.
     code = (

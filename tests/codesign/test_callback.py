@@ -29,6 +29,7 @@ def read_jsonl(path):
         return [json.loads(line) for line in f]
 
 
+@pytest.mark.heavy
 def test_the_distribution_moves_to_the_best_design(toy_run):
     result, _ = toy_run
     final = SPACE.normalize(np.array([result.design[n] for n in SPACE.names]))
@@ -71,6 +72,7 @@ def test_evaluation_steps_are_counted(toy_run):
     assert result.timesteps_train == TOTAL
 
 
+@pytest.mark.heavy
 def test_same_seed_same_result(toy_run, tmp_path):
     first, out = toy_run
     second = codesign.train(ENV_ID, TOTAL, seed=0, out=str(tmp_path / "again"), **TOY)
@@ -81,6 +83,7 @@ def test_same_seed_same_result(toy_run, tmp_path):
     assert history == read_jsonl(str(tmp_path / "again" / "design_history.jsonl"))
 
 
+@pytest.mark.heavy
 def test_subproc_vec_env_reaches_every_env_and_learns(tmp_path):
     schedule = {**TOY["schedule"], "prune_at": (0.5,)}
     small = {**TOY, "histogram_every": 0, "n_components": 2, "schedule": schedule}
@@ -150,6 +153,7 @@ def train(out, extra=(), **kwargs):
     return result, spies[-1].cd
 
 
+@pytest.mark.heavy
 def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(tmp_path):
     _, cd = train(str(tmp_path / "run"))
     updates = [
@@ -168,6 +172,7 @@ def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(tmp_
     assert sum(h["episodes"] for h in updates) == cd.episodes_used
 
 
+@pytest.mark.heavy
 def test_pending_episodes_survive_a_checkpoint_and_a_resume(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):
@@ -189,6 +194,7 @@ def test_pending_episodes_survive_a_checkpoint_and_a_resume(tmp_path):
     assert cd.episodes_used + cd.episodes_dropped == expected
 
 
+@pytest.mark.heavy
 def test_the_toy_optimum_is_reached_at_the_default_preset_in_100k_steps():
     # Only the budget and the sizes of the toy env change: the step-size rule, the batch size,
     # the schedule and the budget-scaled pruning are the default preset's.
@@ -197,6 +203,7 @@ def test_the_toy_optimum_is_reached_at_the_default_preset_in_100k_steps():
     assert np.linalg.norm(final - U_BEST) < 0.15
 
 
+@pytest.mark.heavy
 def test_final_scores_use_seeds_no_choice_used_and_report_both_action_modes(tmp_path):
     toy.RESET_SEEDS.clear()
     result, cd = train(str(tmp_path / "run"))
@@ -229,6 +236,7 @@ def test_the_step_size_rule_lets_a_mean_travel_its_width_per_interval():
     assert cd.design_lr() == 0.01
 
 
+@pytest.mark.heavy
 def test_the_reference_batches_hold_one_design_per_env_per_rollout(tmp_path):
     result, cd = train(
         str(tmp_path / "run"), design_per_rollout=True, design_batch=1, prune_designs=2

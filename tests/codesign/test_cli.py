@@ -16,6 +16,7 @@ def read_progress(run_dir):
     return RunDir(run_dir).progress()
 
 
+@pytest.mark.heavy
 def test_cli_run_writes_every_file(hopper_run, capsys):
     code, out = hopper_run
     assert code == 0
@@ -100,6 +101,7 @@ def test_bad_timesteps_are_refused_by_the_parser(capsys):
     assert "--timesteps must be a number" in capsys.readouterr().err
 
 
+@pytest.mark.heavy
 def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):
@@ -150,6 +152,7 @@ def test_every_preset_field_is_a_flag():
     assert {f.name for f in dataclasses.fields(Preset)} - flags == {"name"}
 
 
+@pytest.mark.heavy
 def test_a_resumed_run_refuses_other_settings(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):

@@ -56,6 +56,7 @@ def test_the_default_is_batch_where_it_can_run_the_env():
         make_vec_env(TOY_ID, 2, vec="threads")
 
 
+@pytest.mark.heavy
 def test_codesign_on_batch_is_the_run_on_dummy(tmp_path):
     dummy = codesign.train("MorphHopper-v0", TOTAL, seed=4, vec="dummy", **TINY)
     out = str(tmp_path / "batch")
@@ -73,6 +74,7 @@ def test_codesign_on_batch_is_the_run_on_dummy(tmp_path):
     assert dummy.timesteps_train == TOTAL
 
 
+@pytest.mark.heavy
 def test_env_kwargs_reach_every_env_of_a_run_and_a_resume_keeps_them(tmp_path):
     out = str(tmp_path / "run")
     toy.BONUSES.clear()

@@ -29,6 +29,7 @@ def toy_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.heavy
 def test_every_training_episode_is_logged_once_with_its_own_design(toy_run):
     episodes = read_episodes(toy_run)
     assert episodes.names == SPACE.names
@@ -55,6 +56,7 @@ def test_components_follow_the_mixture_then_the_mode_design(toy_run):
         assert not set(later) & set(prune["removed"])
 
 
+@pytest.mark.heavy
 def test_a_resumed_run_logs_each_episode_once(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):

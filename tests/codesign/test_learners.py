@@ -43,6 +43,7 @@ def settings(algo, **more):
     return {**CODESIGN, **ppo, "algo": algo, "algo_kwargs": TINY[algo], **more}
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("algo", sorted(LEARNERS))
 def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(algo, tmp_path):
     out = str(tmp_path / "run")
@@ -78,6 +79,7 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
     assert run.final() == result
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("algo", sorted(LEARNERS))
 def test_every_learner_runs_codesign_on_the_morph_hopper(algo, tmp_path, hopper_flags, capsys):
     flags = [f for f in hopper_flags]
@@ -94,6 +96,7 @@ def test_every_learner_runs_codesign_on_the_morph_hopper(algo, tmp_path, hopper_
     assert cli.main(["eval", out, "--episodes", "1"]) == 0
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_the_toy_optimum_is_reached_on_policy_and_off_policy(algo):
     result = codesign.train(ENV_ID, 16384, seed=0, **settings(algo, histogram_every=0))
@@ -156,6 +159,7 @@ def test_a_recurrent_policy_keeps_one_state_per_env_slot():
     assert (results[0][1] == results[1][1]).all() and len(set(results[0][1])) > 1
 
 
+@pytest.mark.heavy
 def test_a_baseline_trains_with_the_learner_and_a_retrain_keeps_it(tmp_path):
     from baselines import retrain
     from baselines.trainer import train_fixed_design

@@ -44,6 +44,7 @@ def test_a_killed_fixed_design_run_continues_from_its_checkpoint(tmp_path):
     assert tuple(run.final().to_dict())[: len(FINAL_KEYS)] == FINAL_KEYS
 
 
+@pytest.mark.heavy
 def test_another_unfinished_run_in_the_directory_starts_again_from_scratch(tmp_path):
     out = str(tmp_path / "run")
     _interrupted(out, 1000)

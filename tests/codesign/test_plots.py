@@ -23,6 +23,7 @@ def default_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.heavy
 def test_plots_draw_from_the_run_directory(hopper_run, tmp_path):
     _, out = hopper_run
     for name, draw in (
@@ -50,6 +51,7 @@ def test_evaluation_histograms_come_first_and_training_episodes_are_there_too(ho
     assert "training episodes (sampled actions)" in title
 
 
+@pytest.mark.heavy
 def test_without_histograms_the_training_episodes_are_drawn_and_labelled(default_run, tmp_path):
     assert not os.path.exists(os.path.join(default_run, HISTOGRAMS))
     assert plots.histogram_source(default_run) == plots.TRAINING
@@ -65,6 +67,7 @@ def test_without_histograms_the_training_episodes_are_drawn_and_labelled(default
         plots.plot_reward_histograms(default_run, source=plots.EVALUATION)
 
 
+@pytest.mark.heavy
 def test_design_evolution_is_written_into_the_run_directory(default_run, tmp_path):
     path = plots.design_evolution(default_run)
     assert path == os.path.join(default_run, "design_evolution.png")

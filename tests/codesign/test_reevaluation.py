@@ -6,6 +6,7 @@ import shutil
 import pytest
 
 from codesign import cli, lifecycle
+from codesign.checkpoint import checkpoint_state
 from codesign.evaluation import FINAL_EVAL_SEED_OFFSET
 from codesign.record import RunResult
 from codesign.reevaluation import evaluate, rewrite_final
@@ -27,6 +28,7 @@ def _damage(path):
         f.truncate(40)
 
 
+@pytest.mark.heavy
 def test_a_damaged_final_json_says_how_to_remake_it_and_the_command_does(toy_run, tmp_path, capsys):
     run = str(tmp_path / "run")
     shutil.copytree(toy_run, run)
@@ -42,7 +44,8 @@ def test_a_damaged_final_json_says_how_to_remake_it_and_the_command_does(toy_run
     # The same record, by the same protocol on the same seeds; only the wall time grew.
     same = {k: v for k, v in before.to_dict().items() if k != "wall_time_s"}
     assert {k: v for k, v in after.to_dict().items() if k != "wall_time_s"} == same
-    assert after.wall_time_s >= before.wall_time_s
+    # The wall time is the training's (at the last checkpoint) plus this re-scoring's.
+    assert after.wall_time_s > checkpoint_state(RunDir(run))["wall_time_s"]
     assert RunDir(run).has("final.json.damaged")  # the damaged file is kept, not lost
     assert cli.main(["eval", run, "--episodes", "2"]) == 0
     assert json.loads(capsys.readouterr().out)["episodes"] == 2
@@ -66,6 +69,7 @@ def test_a_fixed_design_run_is_remade_with_its_own_keys(tmp_path):
     assert again.extra == {"eval_seeds": "selection", "trial": "t7"}
 
 
+@pytest.mark.heavy
 def test_an_unfinished_run_is_not_remade(tmp_path):
     out = str(tmp_path / "cut")
     with pytest.raises(KeyboardInterrupt):

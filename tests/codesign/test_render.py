@@ -20,6 +20,7 @@ def run_copy(hopper_run, tmp_path):
     return copy
 
 
+@pytest.mark.heavy
 def test_render_writes_a_video_and_a_filmstrip(run_copy, tmp_path, capsys):
     video, strip = str(tmp_path / "gait.mp4"), str(tmp_path / "gait.png")
     args = ["render", run_copy, "--video", video, "--filmstrip", strip, "--max-steps", "30"]
@@ -31,6 +32,7 @@ def test_render_writes_a_video_and_a_filmstrip(run_copy, tmp_path, capsys):
     assert not os.path.exists(os.path.join(run_copy, "gait.mp4"))  # only what was asked
 
 
+@pytest.mark.heavy
 def test_render_with_no_option_writes_both_into_the_run_directory(run_copy, capsys):
     assert cli.main(["render", run_copy, "--max-steps", "20"]) == 0
     captured = capsys.readouterr()
@@ -58,6 +60,7 @@ def test_render_gait_reports_its_progress(run_copy, tmp_path):
     assert report["video"] is None and not any(c[0] == "video" for c in calls)
 
 
+@pytest.mark.heavy
 def test_save_filmstrip_writes_only_the_filmstrip(run_copy):
     path = render.save_filmstrip(run_copy, max_steps=40, width=480, height=200)
     assert path == os.path.join(run_copy, "gait.png")
@@ -76,6 +79,7 @@ def robot_columns(image):
     return np.flatnonzero(((rgb[..., 0] - rgb[..., 2]) > 60).sum(axis=0) > 2)
 
 
+@pytest.mark.heavy
 def test_the_filmstrip_spreads_its_frames_over_the_episode():
     env = gym.make("MorphHopper-v0", reset_noise_scale=0.0)
     env.reset(seed=0)

@@ -15,6 +15,7 @@ from codesign.reevaluation import evaluate
 from codesign.rundir import RunDir, RunDirError
 
 
+@pytest.mark.heavy
 def test_a_legacy_run_evaluates_renders_and_plots(legacy, tmp_path, capsys):
     run, sweep = legacy
     final = RunDir(run).final()

@@ -97,6 +97,7 @@ def test_conformance_determinism_reward_sum_and_pickling(env_id, which):
     assert_same(rollout(clone, seed=3), first)
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("env_id", LEVEL_IDS)
 def test_default_design_reproduces_its_v5_twin(env_id):
     twin = gym_morph.ENV_IDS[env_id][1]
@@ -184,6 +185,7 @@ def test_sampler_facts_are_reported_and_set_design_removes_the_sampler():
         u.set_design_sampler("not a sampler")
 
 
+@pytest.mark.heavy
 def test_sb3_subproc_vec_env_reports_each_envs_design():
     space = space_of("MorphHopper-v0")
     venv = SubprocVecEnv([lambda: gym.make("gym_morph:MorphHopper-v0") for _ in range(2)])
@@ -256,6 +258,7 @@ def test_incline_health_is_measured_above_the_local_ground():
         assert u.is_healthy == healthy, env_id
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_every_design_in_bounds_starts_healthy(env_id):
     # An honest design landscape: at zero action no body in the box ends its episode within

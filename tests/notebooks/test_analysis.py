@@ -59,6 +59,7 @@ def execute(run_dir):
     return nb
 
 
+@pytest.mark.heavy
 def test_notebook_executes_on_every_run(tiny_run):
     kind, run_dir = tiny_run
     nb = execute(run_dir)

@@ -18,6 +18,7 @@ from tests.gym_morph.vector.compare import assert_same, reference
         ("MorphAnt-v0", _ThreadedPhysics),  # its step reads cfrc_ext: not a state-row field
     ],
 )
+@pytest.mark.heavy
 def test_envs_handed_out_hold_their_simulation_and_writes_to_them_count(env_id, engine):
     kwargs = {"render_mode": "rgb_array", "width": 64, "height": 48}
     ref = reference(env_id, 2, **kwargs)

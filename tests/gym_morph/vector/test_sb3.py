@@ -13,6 +13,7 @@ from tests.gym_morph.vector.compare import assert_same, assert_same_runs, refere
 ENV_IDS = list(gym_morph.ENV_IDS)
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_same_as_dummy_vec_env_over_monitor(env_id):
     # A new design every episode, resets mid-run with new seeds, and a time limit short enough
@@ -30,6 +31,7 @@ def test_same_as_dummy_vec_env_over_monitor(env_id):
     assert len({tuple(info["design"]) for info in infos}) == 4  # one body per env
 
 
+@pytest.mark.heavy
 def test_same_with_any_thread_count_and_the_registered_time_limit():
     # Hopper episodes that cannot fall run into the 1000-step limit of the registration.
     kwargs = {"terminate_when_unhealthy": False}
@@ -120,6 +122,7 @@ def test_bad_designs_are_refused_before_any_env_changes(design, error):
     venv.close()
 
 
+@pytest.mark.heavy
 def test_render_tiles_every_envs_frame():
     kwargs = {"render_mode": "rgb_array", "width": 64, "height": 48}
     venv = MorphVecEnv("MorphHopper-v0", 2, seed=0, **kwargs)

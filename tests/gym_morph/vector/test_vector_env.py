@@ -115,6 +115,7 @@ else:
 """
 
 
+@pytest.mark.heavy
 def test_make_vec_does_not_import_stable_baselines3():
     # From the repository's root, so that "-c" finds this checkout's gym_morph, installed or not.
     root = Path(gym_morph.__file__).resolve().parents[1]
