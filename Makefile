@@ -20,10 +20,16 @@ CHECK_ARGS ?= -m "not heavy and not slow"
 
 .PHONY: demo tour test check lint fix bench clean
 
+# The package and what it runs on (all `make demo` needs) ...
 $(VENV)/.installed: setup.py
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 	$(PIP) install --quiet "$(TORCH)"
+	$(PIP) install --quiet -e .
+	touch $@
+
+# ... and the test extras (pytest, nbmake, Ray, ruff) for `make test`, `make check`, `make lint`.
+$(VENV)/.installed-dev: $(VENV)/.installed
 	$(PIP) install --quiet -e ".[dev]"
 	touch $@
 
@@ -36,17 +42,17 @@ demo: $(VENV)/.installed
 tour: $(VENV)/.installed
 	$(PY) -m gym_morph.tour
 
-test: $(VENV)/.installed lint
+test: $(VENV)/.installed-dev lint
 	$(PY) -m pytest -q
 
-check: $(VENV)/.installed lint
+check: $(VENV)/.installed-dev lint
 	$(PY) -m pytest -q $(CHECK_ARGS)
 
-lint: $(VENV)/.installed
+lint: $(VENV)/.installed-dev
 	$(RUFF) check $(LINTED)
 	$(RUFF) format --check $(LINTED)
 
-fix: $(VENV)/.installed
+fix: $(VENV)/.installed-dev
 	$(RUFF) check --fix $(LINTED)
 	$(RUFF) format $(LINTED)
 
