@@ -441,11 +441,9 @@ def _learn(
 def _finish(model: BaseAlgorithm, codesign: Any, setup: Setup, start: float) -> RunResult:
     """The final score of the run's body (co-design: the mode design); ``final.json``."""
     design = codesign.final_design() if codesign is not None else setup.design
-    score = final_scores if setup.evaluation == "final" else selection_scores
-    offset = FINAL_EVAL_SEED_OFFSET if setup.evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
-    scores = score(
-        model, setup.env_id, design, setup.settings, setup.eval_envs, setup.seed + offset,
-        env_kwargs=setup.env_kwargs,
+    scores = protocol_scores(
+        model, setup.env_id, design, setup.settings, setup.eval_envs, setup.seed,
+        setup.evaluation, setup.env_kwargs,
     )  # fmt: skip
     extra = {} if setup.codesign else {"eval_seeds": setup.evaluation, **setup.extra}
     result = make_result(
@@ -464,6 +462,29 @@ def _finish(model: BaseAlgorithm, codesign: Any, setup: Setup, start: float) -> 
     if setup.run is not None:
         setup.run.write_final(result)
     return result
+
+
+def protocol_scores(
+    model: BaseAlgorithm,
+    env_id: str,
+    design: NDArray[np.float64],
+    settings: Preset,
+    eval_envs: int,
+    seed: int,
+    evaluation: str,
+    env_kwargs: Mapping[str, Any],
+    normalizer: Any = None,
+) -> dict[str, Any]:
+    """A finished run's score by the protocol: :func:`~codesign.evaluation.final_scores` on the
+    final-score seeds, or (``evaluation="selection"``, a search's trial)
+    :func:`~codesign.evaluation.selection_scores`, each from the run's seed and its offset.
+    ``normalizer``: the observation statistics of a loaded policy (None: the model's env's)."""
+    score = final_scores if evaluation == "final" else selection_scores
+    offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
+    return score(
+        model, env_id, design, settings, eval_envs, seed + offset, normalizer=normalizer,
+        env_kwargs=env_kwargs,
+    )  # fmt: skip
 
 
 def build_model(

@@ -23,15 +23,12 @@ from codesign.checkpoint import (
 from codesign.distribution import DesignDistribution
 from codesign.envs import check_design_env
 from codesign.evaluation import (
-    DESIGN_EVAL_SEED_OFFSET,
     EVAL_DETERMINISTIC,
     EVAL_ENVS,
     EVAL_EPISODES,
-    FINAL_EVAL_SEED_OFFSET,
     evaluate_design,
-    final_scores,
-    selection_scores,
 )
+from codesign.lifecycle import protocol_scores
 from codesign.presets import resolve_settings
 from codesign.record import RunResult, make_result
 from codesign.rundir import FINAL, RunDir, RunDirError
@@ -113,11 +110,9 @@ def rewrite_final(run_dir: str) -> RunResult:
         extra.update((k, v) for k, v in config.items() if k not in _CONFIG_KEYS)
     model, normalizer = load_policy(run)
     restore_torch_rng(run)  # the sampled-action episodes draw what the run's own did
-    score = final_scores if evaluation == "final" else selection_scores
-    offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
-    scores = score(
-        model, env_id, design, settings, int(config.get("eval_envs", EVAL_ENVS)), seed + offset,
-        normalizer=normalizer, env_kwargs=env_kwargs,
+    scores = protocol_scores(
+        model, env_id, design, settings, int(config.get("eval_envs", EVAL_ENVS)), seed,
+        evaluation, env_kwargs, normalizer=normalizer,
     )  # fmt: skip
     wall = float(state.get("wall_time_s", config.get("wall_time_before_s", 0.0)))
     result = make_result(
