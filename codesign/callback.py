@@ -15,8 +15,9 @@ body; this callback owns the design distribution around it:
 - every ``histogram_every`` steps it records a reward histogram sample (designs drawn from the
   current distribution, one episode each), and after every change it records the distribution.
 
-Its episodes run through the evaluation protocol's :class:`~codesign.evaluation.EpisodeRunner`;
-its records go to the run directory through :class:`~codesign.rundir.RunDir`.
+Its episodes run through the evaluation protocol's runner
+(:func:`~codesign.evaluation.episode_runner`); its records go to the run directory through
+:class:`~codesign.rundir.RunDir`.
 """
 
 from __future__ import annotations
@@ -37,7 +38,13 @@ from codesign.distribution import (
     FixedSample,
     MixtureSampler,
 )
-from codesign.evaluation import EVAL_ENVS, EpisodeRunner, policy_actor
+from codesign.evaluation import (
+    EVAL_ENVS,
+    BatchedEpisodeRunner,
+    EpisodeRunner,
+    episode_runner,
+    policy_actor,
+)
 from codesign.presets import DEFAULT_PRESET, Preset, get_preset
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
@@ -68,7 +75,9 @@ class CoDesignCallback(BaseCallback):
         distribution: The mixture to learn (modified in place).
         design_space: The robot's design space (for physical units and names).
         total_timesteps: The training budget T that the schedule's fractions refer to.
-        make_eval_env: Builds one evaluation env (same id as training, no SB3 wrappers).
+        make_eval_env: Builds one evaluation env (same id as training, no SB3 wrappers); an
+            :class:`~codesign.evaluation.EvalEnv` of a Morph id runs the episodes on the
+            batched engine (:func:`~codesign.evaluation.episode_runner`).
         settings: The run's :class:`~codesign.presets.Preset` (None: the ``default`` preset).
             The callback reads its design-learning fields: ``schedule``, ``design_optim``
             (``lr=None`` is the step-size rule, :meth:`design_lr`), ``design_batch``,
@@ -137,7 +146,7 @@ class CoDesignCallback(BaseCallback):
         # Updates so far in the current interval between phase changes (for the lr rule).
         self._interval_index = -1
         self._interval_updates = 0
-        self._runner: EpisodeRunner | None = None
+        self._runner: EpisodeRunner | BatchedEpisodeRunner | None = None
         self.last_stats: dict[str, float] = {}
         # With design_per_rollout: the designs of the current rollout, whose last episode (begun
         # before the next designs are installed) may still be running.
@@ -414,7 +423,7 @@ class CoDesignCallback(BaseCallback):
     def _run(self, designs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # Reset seeds from SELECTION_SEEDS: never those of a final score.
         if self._runner is None:
-            self._runner = EpisodeRunner(self.make_eval_env, self.eval_envs)
+            self._runner = episode_runner(self.make_eval_env, self.eval_envs)
         returns, lengths = self._runner.run(
             list(designs), policy_actor(self.model, self.eval_deterministic), self.rng
         )

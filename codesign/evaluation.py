@@ -12,7 +12,6 @@ protocol: a reported score, and the score a search chooses by). A finished run s
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from functools import partial
 from typing import Any
 
 import gymnasium as gym
@@ -20,15 +19,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from codesign.envs import make_env
+from gym_morph.vector import batchable
+from gym_morph.vector.engine import _Batch
 
 #: Final evaluation: episodes of the final design under the final policy (the paper's 100).
 EVAL_EPISODES = 100
 #: The final evaluation acts deterministically (the policy's mean action), as SB3's
 #: ``evaluate_policy`` does; pruning and reward histograms sample actions, as the reference did.
 EVAL_DETERMINISTIC = True
-#: Evaluation envs stepped in lockstep (the policy acts on them as one batch). Only speed
-#: depends on it: episode i always gets the i-th reset seed.
-EVAL_ENVS = 4
+#: Evaluation envs stepped in lockstep (the policy acts on them as one batch). With the
+#: protocol's deterministic actions only speed depends on it: episode i always gets the i-th
+#: reset seed. (Sampled actions draw from torch's generator in lockstep order, so their
+#: episodes, though not their distribution, change with it.)
+EVAL_ENVS = 16
 #: Episodes of the final evaluation with sampled actions, reported beside the protocol's score
 #: (``stochastic_return_mean``): the gap between the two shows in every final.json.
 STOCHASTIC_EVAL_EPISODES = 20
@@ -42,6 +45,35 @@ FINAL_EVAL_SEED_OFFSET = 2
 #: episode that took part in a choice.
 SELECTION_SEEDS = range(0, 2**30)
 FINAL_SEEDS = range(2**30, 2**31)
+
+
+class EvalEnv:
+    """What evaluation episodes run on: an env id and the keywords of its envs.
+
+    Calling it makes one env (``gym.make``), so it is a ``make_env`` for :class:`EpisodeRunner`;
+    :func:`episode_runner` runs a Morph id's episodes on the batched engine instead.
+    """
+
+    def __init__(self, env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> None:
+        self.env_id = env_id
+        self.env_kwargs = dict(env_kwargs or {})
+
+    def __call__(self) -> gym.Env:
+        return make_env(self.env_id, **self.env_kwargs)
+
+    def __repr__(self) -> str:
+        return f"EvalEnv({self.env_id!r}, {self.env_kwargs!r})"
+
+
+def episode_runner(
+    make_env: Callable[[], gym.Env], n_envs: int = EVAL_ENVS
+) -> EpisodeRunner | BatchedEpisodeRunner:
+    """The runner of evaluation episodes on ``make_env``'s envs: for an :class:`EvalEnv` of a
+    Morph id, :class:`BatchedEpisodeRunner` (the same episodes, bit for bit, in a fraction of
+    the time); for any other env (or a plain callable), :class:`EpisodeRunner`."""
+    if isinstance(make_env, EvalEnv) and batchable(make_env.env_id):
+        return BatchedEpisodeRunner(make_env.env_id, n_envs, make_env.env_kwargs)
+    return EpisodeRunner(make_env, n_envs)
 
 
 class EpisodeRunner:
@@ -108,6 +140,75 @@ class EpisodeRunner:
         """Close every env."""
         for env in self.envs:
             env.close()
+
+
+class BatchedEpisodeRunner:
+    """:class:`EpisodeRunner` on the batched engine of :mod:`gym_morph.vector`: the physics of
+    every running episode in one native call per step and the robot's step in numpy over the
+    batch, instead of one ``gym.make`` env's ``step`` per episode. Its episodes are the
+    single envs' bit for bit (the engine is; ``tests/codesign/test_evaluation.py`` checks the
+    returns and lengths), for the Morph ids only.
+
+    Args:
+        env_id: A Morph id.
+        n_envs: Envs stepped together (the policy acts on them as one batch).
+        env_kwargs: Keywords of every env (``gym.make``'s).
+    """
+
+    def __init__(
+        self, env_id: str, n_envs: int = EVAL_ENVS, env_kwargs: Mapping[str, Any] | None = None
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError(f"eval_envs={n_envs} must be >= 1")
+        # One thread: evaluation runs inside a training process that has one core of its own.
+        self.batch = _Batch(env_id, n_envs, 1, None, dict(env_kwargs or {}))
+        self.actions = np.zeros((self.batch.n, *self.batch.envs[0].action_space.shape))
+
+    def run(
+        self,
+        designs: Sequence[NDArray[np.float64]],
+        act: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+        rng: np.random.Generator,
+        seeds: range = SELECTION_SEEDS,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """As :meth:`EpisodeRunner.run`."""
+        returns = np.zeros(len(designs))
+        lengths = np.zeros(len(designs), dtype=np.int64)
+        queue = list(range(len(designs)))
+        active: dict[int, int] = {}  # env slot -> design index
+        obs = np.zeros((self.batch.n, *self.batch.envs[0].observation_space.shape))
+
+        def start(slot: int) -> None:
+            index = queue.pop(0)
+            (env,) = self.batch.synced([slot])
+            env.set_design(designs[index])
+            seed = seeds.start + int(rng.integers(len(seeds)))
+            obs[slot], _ = self.batch.reset(slot, seed=seed)
+            active[slot] = index
+
+        for slot in range(min(self.batch.n, len(queue))):
+            start(slot)
+        while active:
+            slots = sorted(active)
+            first = np.array([lengths[active[s]] == 0 for s in slots])
+            self.actions[slots] = act(obs[slots], slots, first)
+            new_obs, reward, terminated, truncated, _, _ = self.batch.step(self.actions, slots)
+            done = (terminated | truncated).tolist()
+            rewards = reward.tolist()
+            for slot in slots:
+                index = active[slot]
+                obs[slot] = new_obs[slot]
+                returns[index] += rewards[slot]
+                lengths[index] += 1
+                if done[slot]:
+                    del active[slot]
+                    if queue:
+                        start(slot)
+        return returns, lengths
+
+    def close(self) -> None:
+        """Close the engine and its envs."""
+        self.batch.close()
 
 
 class PolicyActor:
@@ -205,7 +306,7 @@ def evaluate_design(
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
-    runner = EpisodeRunner(partial(make_env, env_id, **dict(env_kwargs or {})), n_envs)
+    runner = episode_runner(EvalEnv(env_id, env_kwargs), n_envs)
     try:
         return runner.run(
             [design] * episodes,

@@ -147,7 +147,7 @@ ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU
 PPO_FIELDS = (
     "n_steps", "batch_size", "n_epochs", "learning_rate", "lr_decay", "clip_range",
     "clip_decay", "clip_range_vf", "ent_coef", "vf_coef", "gamma", "gae_lambda",
-    "max_grad_norm", "adam_betas", "adam_eps", "net_arch", "log_std_init",
+    "max_grad_norm", "adam_betas", "adam_eps", "adam_fused", "net_arch", "log_std_init",
 )  # fmt: skip
 
 

@@ -125,6 +125,10 @@ class Preset:
         max_grad_norm: PPO gradient-norm clip.
         adam_betas: PPO Adam betas.
         adam_eps: PPO Adam epsilon.
+        adam_fused: PPO's Adam as torch's fused kernel (``torch.optim.Adam(fused=True)``): the
+            same update in one call instead of a loop over the parameters, 15-20% of PPO's
+            update time on a CPU, different in the last bits of the floats
+            (``benchmarks/README.md``).
         net_arch: Hidden layers of the separate policy and value MLPs (tanh).
         log_std_init: Initial log std of the state-independent Gaussian policy.
         clip_obs: Normalized observations are clipped to +- this.
@@ -172,6 +176,7 @@ class Preset:
     max_grad_norm: float = 0.5
     adam_betas: tuple[float, float] = (0.9, 0.999)
     adam_eps: float = 1e-5
+    adam_fused: bool = False
     net_arch: tuple[int, ...] = (128, 128, 128)
     log_std_init: float = 0.0
     clip_obs: float = 5.0
@@ -375,7 +380,11 @@ class Preset:
                 "activation_fn": torch.nn.Tanh,
                 "log_std_init": self.log_std_init,
                 "ortho_init": True,  # the policy head starts small (gain 0.01), as the paper's
-                "optimizer_kwargs": {"betas": self.adam_betas, "eps": self.adam_eps},
+                "optimizer_kwargs": {
+                    "betas": self.adam_betas,
+                    "eps": self.adam_eps,
+                    **({"fused": True} if self.adam_fused else {}),
+                },
             },
         }
 
@@ -446,6 +455,27 @@ PRESETS: dict[str, Preset] = {
         # body (results/design-learning/README.md).
         schedule=Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5),
         # Pruning scaled to 2% of the budget; no reward histograms (turn them on for analysis).
+        prune_designs=None,
+        prune_budget=0.02,
+        histogram_designs=100,
+        histogram_every=0,
+    ),
+    "fast": Preset(
+        name="fast",
+        # The default's design learning and schedule with a cheaper learner (issue 20): the
+        # same 2,048-step rollouts from 16 envs of 128 steps (one policy call per 16 env
+        # steps), minibatches of 512 (40 gradient steps per rollout instead of 80), a policy
+        # and value net of 2 x 64 (Stable-Baselines3's default for MuJoCo; the small preset's)
+        # and torch's fused Adam. What it costs and learns: results/throughput-1m/README.md.
+        n_envs=16,
+        n_steps=128,
+        batch_size=512,
+        net_arch=(64, 64),
+        adam_fused=True,
+        design_optim=AdamConfig(lr=None, travel=0.5),
+        init="default",
+        design_batch=64,
+        schedule=Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5),
         prune_designs=None,
         prune_budget=0.02,
         histogram_designs=100,

@@ -8,7 +8,6 @@ callback (:class:`~codesign.callback.CoDesignCallback`) and the mixture it learn
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -17,8 +16,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from codesign import lifecycle
 from codesign.callback import CoDesignCallback
 from codesign.distribution import DesignDistribution
-from codesign.envs import DEFAULT_VEC, TORCH_THREADS, make_env
-from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, EVAL_ENVS
+from codesign.envs import DEFAULT_VEC, TORCH_THREADS
+from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, EVAL_ENVS, EvalEnv
 from codesign.presets import DEFAULT_PRESET, Preset
 from codesign.record import RunResult
 
@@ -99,7 +98,7 @@ def _codesign_callback(setup: lifecycle.Setup) -> CoDesignCallback:
         distribution,
         setup.space,
         setup.total_timesteps,
-        partial(make_env, setup.env_id, **setup.env_kwargs),
+        EvalEnv(setup.env_id, setup.env_kwargs),
         settings=s,
         eval_envs=setup.eval_envs,
         run_dir=setup.run,

@@ -56,7 +56,7 @@ def test_presets_validate_and_the_paper_preset_has_the_reference_values():
     assert kwargs["learning_rate"](1.0) == 1e-4 and kwargs["learning_rate"](0.5) == 5e-5
     assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [128] * 3, "vf": [128] * 3}
     with pytest.raises(ValueError, match="unknown preset"):
-        get_preset("fast")
+        get_preset("fastest")
 
 
 @pytest.mark.parametrize(
