@@ -15,6 +15,8 @@ LINTED := gym_morph codesign baselines benchmarks tests setup.py
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 DEMO_ARGS ?= --preset small --timesteps 400000 --seed 0 --eval-episodes 20 \
 	--stochastic-eval-episodes 10
+# `make test`: every test, on one worker per core (pytest-xdist), the slowest ten named at the end.
+TEST_ARGS ?= -n auto --durations=10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 
@@ -43,7 +45,7 @@ tour: $(VENV)/.installed
 	$(PY) -m gym_morph.tour
 
 test: $(VENV)/.installed-dev lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(TEST_ARGS)
 
 check: $(VENV)/.installed-dev lint
 	$(PY) -m pytest -q $(CHECK_ARGS)

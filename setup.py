@@ -36,7 +36,8 @@ setup(
     },
     extras_require={
         "ray": ["ray[default]>=2.9"],
-        # The tests run a real local Ray instance, so the test extra includes Ray.
-        "dev": ["pytest>=8", "nbmake>=1.5", "ray[default]>=2.9", "ruff>=0.6"],
+        # The tests run a real local Ray instance, so the test extra includes Ray; pytest-xdist
+        # runs them on every core.
+        "dev": ["pytest>=8", "pytest-xdist>=3.5", "nbmake>=1.5", "ray[default]>=2.9", "ruff>=0.6"],
     },
 )

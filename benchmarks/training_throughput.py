@@ -2,23 +2,25 @@
 checkout of an earlier commit, and where a run's time goes.
 
 ``ratio`` (the default part): for each env and trainer (``codesign``: ``codesign.train``;
-``fixed``: ``baselines.trainer.train_fixed_design`` on the default body), a whole run at the
-default preset (training, pruning, the final evaluation, logging and checkpoints, into a run
-directory) of this working tree and of ``--baseline`` (a commit, checked out once into
-``.bench/<commit>``), as a study runs them: one process per core, each pinned to its core. The
-two versions run side by side in each round and swap cores every round, so that the machine's
-noise falls on both; the figure is the median over rounds of the per-round ratio of steps per
-second of wall time (training and evaluation steps, as a run's ``final.json`` counts them).
+``fixed``: ``baselines.trainer.train_fixed_design`` on the default body), a whole run
+(training, pruning, the final evaluation, logging and checkpoints, into a run directory) of
+this working tree at ``--preset`` (its default preset unless told) and of ``--baseline`` (a
+commit, checked out once into ``.bench/<commit>``) at that tree's default preset, as a study
+runs them: one process per core, each pinned to its core. The two versions run side by side
+in each round and swap cores every round, so that the machine's noise falls on both; the
+figure is the median over rounds of the per-round ratio of steps per second of wall time
+(training and evaluation steps, as a run's ``final.json`` counts them).
 
-``profile``: one co-design run of this tree under cProfile, its wall time split into the parts
-of a run: the physics, the envs' Python, the policy's forward pass in rollouts, the learner's
-update, the callbacks, evaluation (pruning and the final score), logging and checkpoints.
+``profile``: one co-design run of this tree (at ``--preset``) under cProfile, its wall time
+split into the parts of a run: the physics, the envs' Python, the policy's forward pass in
+rollouts, the learner's update, the callbacks, evaluation (pruning and the final score),
+logging and checkpoints.
 
 Usage::
 
     python benchmarks/training_throughput.py [--parts ratio profile]
         [--envs MorphHopper-v0 MorphWalker-v0 MorphAnt-v0] [--trainers codesign fixed]
-        [--timesteps 100000] [--rounds 3] [--baseline 49db269] [--seed 0]
+        [--timesteps 100000] [--rounds 3] [--baseline 49db269] [--seed 0] [--preset fast]
 """
 
 from __future__ import annotations
@@ -45,15 +47,16 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHILD = """
 import json, sys, tempfile, time
 env_id, trainer, timesteps, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+preset = {"preset": sys.argv[5]} if len(sys.argv) > 5 else {}  # else the tree's default
 out = tempfile.mkdtemp() + "/run"
 if trainer == "codesign":
     import codesign
     start = time.perf_counter()
-    result = codesign.train(env_id, timesteps, seed=seed, out=out)
+    result = codesign.train(env_id, timesteps, seed=seed, out=out, **preset)
 else:
     from baselines.trainer import train_fixed_design
     start = time.perf_counter()
-    result = train_fixed_design(env_id, None, timesteps, seed=seed, out=out)
+    result = train_fixed_design(env_id, None, timesteps, seed=seed, out=out, **preset)
 wall = time.perf_counter() - start
 import codesign
 print(json.dumps({"wall": wall, "train": result.timesteps_train, "eval": result.timesteps_eval,
@@ -73,10 +76,15 @@ def checkout(commit: str) -> str:
     return path
 
 
-def launch(tree: str, cpu: int | None, env_id: str, trainer: str, timesteps: int, seed: int):
-    """Start one run in a child process that imports the packages of ``tree``."""
+def launch(
+    tree: str, cpu: int | None, env_id: str, trainer: str, timesteps: int, seed: int,
+    preset: str | None = None,
+):  # fmt: skip
+    """Start one run in a child process that imports the packages of ``tree`` (at ``preset``,
+    or the tree's default preset)."""
     env = {**os.environ, "PYTHONPATH": tree, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     args = [sys.executable, "-c", CHILD, env_id, trainer, str(timesteps), str(seed)]
+    args += [preset] if preset else []
     pin = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
     return subprocess.Popen(
         args, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -99,9 +107,11 @@ def ratio_part(args: argparse.Namespace) -> None:
     old_tree = checkout(args.baseline)
     cpus = sorted(os.sched_getaffinity(0))
     pair = cpus[:2] if len(cpus) >= 2 else [None, None]
+    preset = args.preset or "its default preset"
     print(
-        f"whole runs at the default preset, {args.timesteps:,} training steps, seed {args.seed}; "
-        f"this tree against {args.baseline}, side by side, one core each, {args.rounds} rounds"
+        f"whole runs, {args.timesteps:,} training steps, seed {args.seed}: this tree at {preset} "
+        f"against {args.baseline} at its default preset, side by side, one core each, "
+        f"{args.rounds} rounds"
     )
     print(
         f"{'env':<18} {'trainer':<9} {'old steps/s':>12} {'new steps/s':>12} {'ratio':>7}  rounds"
@@ -113,7 +123,7 @@ def ratio_part(args: argparse.Namespace) -> None:
                 cores = pair if r % 2 == 0 else pair[::-1]
                 procs = [
                     launch(old_tree, cores[0], env_id, trainer, args.timesteps, args.seed),
-                    launch(ROOT, cores[1], env_id, trainer, args.timesteps, args.seed),
+                    launch(ROOT, cores[1], env_id, trainer, args.timesteps, args.seed, args.preset),
                 ]
                 a, b = result_of(procs[0], old_tree), result_of(procs[1], ROOT)
                 old.append(a["rate"])
@@ -170,12 +180,14 @@ def profile_part(args: argparse.Namespace) -> None:
         profiler = cProfile.Profile()
         start = time.perf_counter()
         profiler.enable()
-        codesign.train(env_id, args.timesteps, seed=args.seed, out=out)
+        preset = {"preset": args.preset} if args.preset else {}
+        codesign.train(env_id, args.timesteps, seed=args.seed, out=out, **preset)
         profiler.disable()
         wall = time.perf_counter() - start
         stats = pstats.Stats(profiler)
         print(
-            f"\n{env_id}: one co-design run at the default preset, {args.timesteps:,} steps, "
+            f"\n{env_id}: one co-design run at {args.preset or 'the default preset'}, "
+            f"{args.timesteps:,} steps, "
             f"{wall:.1f} s of wall time under cProfile (which slows Python code most)"
         )
         seconds = {
@@ -205,6 +217,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--baseline", default="49db269")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--preset", default=None, help="this tree's preset (default: its default preset)"
+    )
     args = parser.parse_args()
     if "ratio" in args.parts:
         ratio_part(args)

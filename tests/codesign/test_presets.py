@@ -5,8 +5,10 @@ import pickle
 
 import pytest
 
+from codesign.envs import check_design_env, make_vec_env
 from codesign.learners import LEARNERS
-from codesign.presets import PRESETS, Schedule, get_preset
+from codesign.lifecycle import build_model
+from codesign.presets import PRESETS, Schedule, get_preset, resolve_settings
 
 
 def test_schedule_phases_at_the_right_steps():
@@ -129,3 +131,18 @@ def test_presets_cannot_be_changed_through_any_reference():
     # A frozen preset still pickles (executors send settings to other processes) and reads back.
     assert pickle.loads(pickle.dumps(custom)) == custom
     assert type(custom.to_dict()["algo_kwargs"]) is dict
+
+
+def test_adam_fused_gives_ppo_the_fused_adam_and_the_fast_preset_uses_it():
+    fast, default = get_preset("fast"), get_preset("default")
+    assert fast.adam_fused and not default.adam_fused
+    assert fast.rollout_size == default.rollout_size == 2048
+    space = check_design_env("MorphHopper-v0")
+    for preset, fused in ((fast, True), (default, None)):
+        venv = make_vec_env("MorphHopper-v0", 4, seed=0)
+        model = build_model(venv, preset.replace(n_envs=4), space.dim, 0)
+        assert model.policy.optimizer.defaults["fused"] is fused
+        assert model.policy.optimizer.defaults["eps"] == preset.adam_eps
+        venv.close()
+    with pytest.raises(ValueError, match="PPO's settings"):
+        resolve_settings("fast", algo="sac", adam_fused=False)
