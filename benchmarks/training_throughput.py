@@ -151,7 +151,7 @@ PARTS = {
 }
 #: The rows printed: a part, or a difference of parts (``a - b``), and what it holds.
 ROWS = (
-    ("physics", "physics", "mujoco.batch (Hopper, Walker) or mj_step threads (Ant)"),
+    ("physics", "physics", "training's mujoco.batch (Hopper, Walker) or mj_step threads (Ant)"),
     ("env Python", "vector env step - physics", "the envs' Python, Monitor, the normalizer"),
     ("policy forward in rollouts", "policy forward in rollouts", "SB3's ActorCriticPolicy"),
     ("learner update", "learner update", "PPO.train: epochs of minibatches"),
@@ -171,6 +171,17 @@ def _cumulative(stats: pstats.Stats, where: str, name: str) -> float:
         if not any(c[2] == name and c[0].endswith(where) for c in callers):
             total += ct
     return total
+
+
+def _by_caller(stats: pstats.Stats, function: tuple[str, str]) -> dict[tuple, float]:
+    """The cumulative time of ``function`` (file part, name) per direct caller."""
+    where, name = function
+    out: dict[tuple, float] = {}
+    for (filename, _, func), (_, _, _, _, callers) in stats.stats.items():  # type: ignore[attr-defined]
+        if func == name and filename.endswith(where):
+            for caller, (_, _, _, ct) in callers.items():
+                out[caller] = out.get(caller, 0.0) + ct
+    return out
 
 
 def profile_part(args: argparse.Namespace) -> None:
@@ -194,6 +205,15 @@ def profile_part(args: argparse.Namespace) -> None:
             part: sum(_cumulative(stats, w, n) for w, n in functions)
             for part, functions in PARTS.items()
         }
+        # The evaluation episodes run on the batched engine too: their physics is in the
+        # evaluation row. cProfile attributes a function's time to its direct callers only, so
+        # the physics of evaluation is estimated as the engine's time called from evaluation
+        # times the physics' share of the engine's time.
+        engine = _by_caller(stats, ("engine.py", "step"))
+        engine_total = sum(engine.values())
+        if engine_total > 0:
+            from_eval = sum(t for (f, _, n), t in engine.items() if f.endswith("evaluation.py"))
+            seconds["physics"] *= 1 - from_eval / engine_total
         whole = seconds["whole run"]
         shown = 0.0
         for label, formula, what in ROWS:

@@ -13,6 +13,9 @@ frozen all the way down: changing a field makes a new one (:meth:`Preset.replace
   constant clip range, no value clipping, SB3's Adam) and in the design learning (the step-size
   rule, batches of 64 episodes, every component at the default body, a 20% warm-up): the
   evidence is in ``results/design-learning/README.md``.
+- ``fast``: ``default``'s design learning with a learner that costs about half as much per
+  step (16 x 128-step rollouts, minibatches of 512, 2 x 64 nets, fused Adam), which learns worse
+  at 1M steps: ``results/throughput-1m/README.md``.
 - ``small``: for budgets up to 5e5 steps (the demo's); see its entry below.
 """
 
