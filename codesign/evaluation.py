@@ -85,9 +85,13 @@ class EpisodeRunner:
     """
 
     def __init__(self, make_env: Callable[[], gym.Env], n_envs: int = EVAL_ENVS) -> None:
-        if n_envs < 1:
-            raise ValueError(f"eval_envs={n_envs} must be >= 1")
+        _check_n_envs(n_envs)
         self.envs = [make_env() for _ in range(n_envs)]
+
+    @property
+    def n_envs(self) -> int:
+        """Envs stepped together."""
+        return len(self.envs)
 
     def run(
         self,
@@ -97,6 +101,10 @@ class EpisodeRunner:
         seeds: range = SELECTION_SEEDS,
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Return the undiscounted return and length of one episode of each design.
+
+        Episode ``i`` gets the ``i``-th reset seed drawn from ``rng`` and starts in the first
+        slot that is free; every step, the policy acts on the running episodes as one batch,
+        in the order of their slots.
 
         Args:
             designs: Designs in physical units.
@@ -114,27 +122,41 @@ class EpisodeRunner:
 
         def start(slot: int) -> None:
             index = queue.pop(0)
-            env = self.envs[slot]
-            env.unwrapped.set_design(designs[index])
-            obs[slot], _ = env.reset(seed=seeds.start + int(rng.integers(len(seeds))))
+            seed = seeds.start + int(rng.integers(len(seeds)))
+            obs[slot] = self._reset(slot, designs[index], seed)
             active[slot] = index
 
-        for slot in range(min(len(self.envs), len(queue))):
+        for slot in range(min(self.n_envs, len(queue))):
             start(slot)
         while active:
             slots = sorted(active)
             first = np.array([lengths[active[s]] == 0 for s in slots])
             actions = act(np.stack([obs[s] for s in slots]), slots, first)
-            for slot, action in zip(slots, actions):
+            for slot, (new_obs, reward, done) in zip(slots, self._step(slots, actions)):
                 index = active[slot]
-                obs[slot], reward, terminated, truncated, _ = self.envs[slot].step(action)
+                obs[slot] = new_obs
                 returns[index] += reward
                 lengths[index] += 1
-                if terminated or truncated:
+                if done:
                     del active[slot]
                     if queue:
                         start(slot)
         return returns, lengths
+
+    def _reset(self, slot: int, design: NDArray[np.float64], seed: int) -> NDArray[np.float64]:
+        """Give env ``slot`` the body ``design`` and start its episode; its first observation."""
+        env = self.envs[slot]
+        env.unwrapped.set_design(design)
+        return env.reset(seed=seed)[0]
+
+    def _step(self, slots: list[int], actions: NDArray) -> list[tuple[NDArray, float, bool]]:
+        """Step envs ``slots`` with ``actions``: each one's observation, reward and whether its
+        episode ended."""
+        out = []
+        for slot, action in zip(slots, actions):
+            obs, reward, terminated, truncated, _ = self.envs[slot].step(action)
+            out.append((obs, reward, terminated or truncated))
+        return out
 
     def close(self) -> None:
         """Close every env."""
@@ -142,7 +164,7 @@ class EpisodeRunner:
             env.close()
 
 
-class BatchedEpisodeRunner:
+class BatchedEpisodeRunner(EpisodeRunner):
     """:class:`EpisodeRunner` on the batched engine of :mod:`gym_morph.vector`: the physics of
     every running episode in one native call per step and the robot's step in numpy over the
     batch, instead of one ``gym.make`` env's ``step`` per episode. Its episodes are the
@@ -158,57 +180,36 @@ class BatchedEpisodeRunner:
     def __init__(
         self, env_id: str, n_envs: int = EVAL_ENVS, env_kwargs: Mapping[str, Any] | None = None
     ) -> None:
-        if n_envs < 1:
-            raise ValueError(f"eval_envs={n_envs} must be >= 1")
+        _check_n_envs(n_envs)
         # One thread: evaluation runs inside a training process that has one core of its own.
         self.batch = _Batch(env_id, n_envs, 1, None, dict(env_kwargs or {}))
         self.actions = np.zeros((self.batch.n, *self.batch.envs[0].action_space.shape))
 
-    def run(
-        self,
-        designs: Sequence[NDArray[np.float64]],
-        act: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-        rng: np.random.Generator,
-        seeds: range = SELECTION_SEEDS,
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """As :meth:`EpisodeRunner.run`."""
-        returns = np.zeros(len(designs))
-        lengths = np.zeros(len(designs), dtype=np.int64)
-        queue = list(range(len(designs)))
-        active: dict[int, int] = {}  # env slot -> design index
-        obs = np.zeros((self.batch.n, *self.batch.envs[0].observation_space.shape))
+    @property
+    def n_envs(self) -> int:
+        """Envs stepped together."""
+        return self.batch.n
 
-        def start(slot: int) -> None:
-            index = queue.pop(0)
-            (env,) = self.batch.synced([slot])
-            env.set_design(designs[index])
-            seed = seeds.start + int(rng.integers(len(seeds)))
-            obs[slot], _ = self.batch.reset(slot, seed=seed)
-            active[slot] = index
+    def _reset(self, slot: int, design: NDArray[np.float64], seed: int) -> NDArray[np.float64]:
+        (env,) = self.batch.synced([slot])
+        env.set_design(design)
+        return self.batch.reset(slot, seed=seed)[0]
 
-        for slot in range(min(self.batch.n, len(queue))):
-            start(slot)
-        while active:
-            slots = sorted(active)
-            first = np.array([lengths[active[s]] == 0 for s in slots])
-            self.actions[slots] = act(obs[slots], slots, first)
-            new_obs, reward, terminated, truncated, _, _ = self.batch.step(self.actions, slots)
-            done = (terminated | truncated).tolist()
-            rewards = reward.tolist()
-            for slot in slots:
-                index = active[slot]
-                obs[slot] = new_obs[slot]
-                returns[index] += rewards[slot]
-                lengths[index] += 1
-                if done[slot]:
-                    del active[slot]
-                    if queue:
-                        start(slot)
-        return returns, lengths
+    def _step(self, slots: list[int], actions: NDArray) -> list[tuple[NDArray, float, bool]]:
+        self.actions[slots] = actions
+        obs, reward, terminated, truncated, _, _ = self.batch.step(self.actions, slots)
+        done = (terminated | truncated).tolist()
+        rewards = reward.tolist()
+        return [(obs[slot].copy(), rewards[slot], done[slot]) for slot in slots]
 
     def close(self) -> None:
         """Close the engine and its envs."""
         self.batch.close()
+
+
+def _check_n_envs(n_envs: int) -> None:
+    if n_envs < 1:
+        raise ValueError(f"eval_envs={n_envs} must be >= 1")
 
 
 class PolicyActor:

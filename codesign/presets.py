@@ -463,27 +463,6 @@ PRESETS: dict[str, Preset] = {
         histogram_designs=100,
         histogram_every=0,
     ),
-    "fast": Preset(
-        name="fast",
-        # The default's design learning and schedule with a cheaper learner (issue 20): the
-        # same 2,048-step rollouts from 16 envs of 128 steps (one policy call per 16 env
-        # steps), minibatches of 512 (40 gradient steps per rollout instead of 80), a policy
-        # and value net of 2 x 64 (Stable-Baselines3's default for MuJoCo; the small preset's)
-        # and torch's fused Adam. What it costs and learns: results/throughput-1m/README.md.
-        n_envs=16,
-        n_steps=128,
-        batch_size=512,
-        net_arch=(64, 64),
-        adam_fused=True,
-        design_optim=AdamConfig(lr=None, travel=0.5),
-        init="default",
-        design_batch=64,
-        schedule=Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5),
-        prune_designs=None,
-        prune_budget=0.02,
-        histogram_designs=100,
-        histogram_every=0,
-    ),
     "small": Preset(
         name="small",
         # For budgets up to 5e5 steps (the demo's 4e5): a policy of 2 x 64 (a quarter of the
@@ -501,6 +480,22 @@ PRESETS: dict[str, Preset] = {
         histogram_every=0,
     ),
 }
+
+
+# The default's design learning and schedule with a cheaper learner (issue 20): the same
+# 2,048-step rollouts from 16 envs of 128 steps (one policy call per 16 env steps), minibatches
+# of 512 (40 gradient steps per rollout instead of 80), a policy and value net of 2 x 64
+# (Stable-Baselines3's default for MuJoCo; the small preset's) and torch's fused Adam. What it
+# costs and learns: results/throughput-1m/README.md.
+PRESETS["fast"] = dataclasses.replace(
+    PRESETS["default"],
+    name="fast",
+    n_envs=16,
+    n_steps=128,
+    batch_size=512,
+    net_arch=(64, 64),
+    adam_fused=True,
+)
 
 
 def get_preset(name: str) -> Preset:
