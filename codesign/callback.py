@@ -38,13 +38,7 @@ from codesign.distribution import (
     FixedSample,
     MixtureSampler,
 )
-from codesign.evaluation import (
-    EVAL_ENVS,
-    BatchedEpisodeRunner,
-    EpisodeRunner,
-    episode_runner,
-    policy_actor,
-)
+from codesign.evaluation import EVAL_ENVS, EpisodeRunner, episode_runner, policy_actor
 from codesign.presets import DEFAULT_PRESET, Preset, get_preset
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
@@ -146,7 +140,7 @@ class CoDesignCallback(BaseCallback):
         # Updates so far in the current interval between phase changes (for the lr rule).
         self._interval_index = -1
         self._interval_updates = 0
-        self._runner: EpisodeRunner | BatchedEpisodeRunner | None = None
+        self._runner: EpisodeRunner | None = None
         self.last_stats: dict[str, float] = {}
         # With design_per_rollout: the designs of the current rollout, whose last episode (begun
         # before the next designs are installed) may still be running.

@@ -65,9 +65,7 @@ class EvalEnv:
         return f"EvalEnv({self.env_id!r}, {self.env_kwargs!r})"
 
 
-def episode_runner(
-    make_env: Callable[[], gym.Env], n_envs: int = EVAL_ENVS
-) -> EpisodeRunner | BatchedEpisodeRunner:
+def episode_runner(make_env: Callable[[], gym.Env], n_envs: int = EVAL_ENVS) -> EpisodeRunner:
     """The runner of evaluation episodes on ``make_env``'s envs: for an :class:`EvalEnv` of a
     Morph id, :class:`BatchedEpisodeRunner` (the same episodes, bit for bit, in a fraction of
     the time); for any other env (or a plain callable), :class:`EpisodeRunner`."""
