@@ -36,8 +36,18 @@ setup(
     },
     extras_require={
         "ray": ["ray[default]>=2.9"],
-        # The tests run a real local Ray instance, so the test extra includes Ray; pytest-xdist
-        # runs them on every core.
-        "dev": ["pytest>=8", "pytest-xdist>=3.5", "nbmake>=1.5", "ray[default]>=2.9", "ruff>=0.6"],
+        # SBX: SB3's off-policy algorithms in JAX (algo sbx_sac, sbx_tqc, sbx_crossq). It pins
+        # jax below 0.12 (jax 0.10 on Python 3.11).
+        "sbx": ["sbx-rl>=0.28"],
+        # The tests run a real local Ray instance and the SBX learners, so the test extra
+        # includes both; pytest-xdist runs them on every core.
+        "dev": [
+            "pytest>=8",
+            "pytest-xdist>=3.5",
+            "nbmake>=1.5",
+            "ray[default]>=2.9",
+            "sbx-rl>=0.28",
+            "ruff>=0.6",
+        ],
     },
 )

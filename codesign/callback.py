@@ -56,6 +56,30 @@ def learner_optimizers(model: Any) -> list[torch.optim.Optimizer]:
     return [o for o in found if isinstance(o, torch.optim.Optimizer)]
 
 
+def learner_train_states(model: Any) -> list[tuple[Any, str]]:
+    """Where an SBX (JAX) model keeps its optimizers: ``(owner, attribute)`` of every flax
+    ``TrainState`` of the model and its policy (actor, critics, entropy coefficient)."""
+    found = []
+    for owner in (model, getattr(model, "policy", None)):
+        for name, value in vars(owner).items() if owner is not None else ():
+            if all(hasattr(value, a) for a in ("tx", "opt_state", "params", "replace")):
+                found.append((owner, name))
+    return found
+
+
+def reset_learner_optimizers(model: Any) -> int:
+    """Start every optimizer of the learner afresh (torch's or, for SBX, optax's moment
+    estimates); the number reset."""
+    optimizers = learner_optimizers(model)
+    for optimizer in optimizers:
+        optimizer.state.clear()
+    states = learner_train_states(model)
+    for owner, name in states:
+        state = getattr(owner, name)
+        setattr(owner, name, state.replace(opt_state=state.tx.init(state.params)))
+    return len(optimizers) + len(states)
+
+
 class CoDesignCallback(BaseCallback):
     """Learns the design distribution while PPO (or any SB3 learner) learns the policy.
 
@@ -63,7 +87,9 @@ class CoDesignCallback(BaseCallback):
     ``design_batch`` episodes of alive components are in, one REINFORCE-Adam step is taken
     (episodes accumulate across rollouts). With ``design_per_rollout`` it follows the reference
     instead: one design per env per rollout, the mean return of its episodes one sample, one
-    update per rollout. Pruning, phase changes and histograms follow the step count.
+    update per rollout. Pruning, phase changes and histograms follow the step count, from the
+    start of the design phase: the end of the warm-up, or, for a schedule with a ``gate``, the
+    first rollout from ``warmup`` on at which the gate is open (at the latest its ``deadline``).
 
     Args:
         distribution: The mixture to learn (modified in place).
@@ -130,6 +156,10 @@ class CoDesignCallback(BaseCallback):
         self.design_updates = 0
         self.prunes_done = 0
         self.finetuning = False
+        # The step at which the design phase began (None: not yet), and the schedule of phase
+        # changes it sets (for a clock schedule, the schedule itself).
+        self.design_start: int | None = None
+        self._episode_limit: int | None = None
         self.next_histogram = 0 if self.histogram_every else None
         # Finished design-phase episodes not yet used: (u, component, return).
         self._episodes: list[tuple[np.ndarray, int, float]] = []
@@ -180,12 +210,14 @@ class CoDesignCallback(BaseCallback):
 
     # ----------------------------------------------------------------------------- hooks
     def _on_training_start(self) -> None:
+        if self.schedule.gate is not None and self._episode_limit is None:
+            self._episode_limit = self._find_episode_limit()
         self.install(self.training_env)
         if self.run_dir is not None and not self.run_dir.has(DESIGN_HISTORY):
             self._record("init")
 
     def _on_step(self) -> bool:
-        designing = not self.finetuning and self._phase() == "design"
+        designing = not self.finetuning and self.phase() == "design"
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
             if not done:
                 continue
@@ -208,14 +240,18 @@ class CoDesignCallback(BaseCallback):
         # count; with ``design_per_rollout`` the design update follows the policy update, as
         # in the reference.
         t = self.num_timesteps
-        phase = self._phase()
+        if self.design_start is None:
+            self._check_design_start()
+        phase = self.phase()
         changed = self.design_per_rollout
         if self.design_per_rollout and phase == "design" and not self.finetuning:
             if self._batch_ready():
                 self._update()
+        clock = self.clock
         while (
-            self.prunes_done < len(self.schedule.prune_at)
-            and t >= self.schedule.prune_at[self.prunes_done] * self.total_timesteps
+            phase != "warmup"
+            and self.prunes_done < len(clock.prune_at)
+            and t >= clock.prune_at[self.prunes_done] * self.total_timesteps
             and not self.finetuning
         ):
             self._prune()
@@ -238,8 +274,66 @@ class CoDesignCallback(BaseCallback):
             self._runner = None
 
     # ---------------------------------------------------------------------------- the work
-    def _phase(self) -> str:
-        return self.schedule.phase(self.num_timesteps, self.total_timesteps)
+    @property
+    def clock(self):
+        """The schedule of phase changes by the step count: the schedule itself, or for a gated
+        one, shifted by the delay of the design phase's start (while the gate is closed, as if
+        it opened at the deadline)."""
+        s = self.schedule
+        if s.gate is None:
+            return s
+        start = self.design_start
+        delay = s.deadline - s.warmup if start is None else start / self.total_timesteps - s.warmup
+        return s.shifted(max(0.0, delay))
+
+    def phase(self) -> str:
+        """``"warmup"``, ``"design"`` or ``"finetune"`` now (a closed gate keeps the warm-up)."""
+        if self.schedule.gate is not None and self.design_start is None:
+            return "warmup"
+        return self.clock.phase(self.num_timesteps, self.total_timesteps)
+
+    def gate_value(self) -> float | None:
+        """What the schedule's gate measures now: the mean length of the last training
+        episodes over the episode limit (None for a clock schedule, or before a full window of
+        episodes)."""
+        if self.schedule.gate is None or self.model is None:
+            return None
+        buffer = self.model.ep_info_buffer
+        if buffer is None or len(buffer) < (buffer.maxlen or 1):
+            return None
+        limit = self._episode_limit or self._find_episode_limit()
+        return float(np.mean([e["l"] for e in buffer])) / limit
+
+    def _check_design_start(self) -> None:
+        # Before a rollout: begin the design phase when the clock (and the gate) say so, and
+        # record why.
+        s, t = self.schedule, self.num_timesteps
+        if t < s.warmup * self.total_timesteps:
+            return
+        value, reason = self.gate_value(), "clock"
+        if s.gate is not None:
+            if value is not None and value >= s.gate_level:
+                reason = "gate"
+            elif t >= s.deadline * self.total_timesteps:
+                reason = "deadline"
+            else:
+                return
+        self.design_start = int(t)
+        self._record("design", reason=reason, gate=value)
+
+    def _find_episode_limit(self) -> int:
+        env = self.make_eval_env()
+        try:
+            limit = env.spec.max_episode_steps if env.spec is not None else None
+        finally:
+            env.close()
+        if not limit:
+            raise ValueError(
+                f"schedule gate={self.schedule.gate!r} measures episode lengths against the "
+                "env's episode limit, and the evaluation env has none; register the env with "
+                "max_episode_steps, or use a schedule without a gate"
+            )
+        return int(limit)
 
     def _batch(self) -> tuple[list[tuple[np.ndarray, int, float]], list[int]]:
         """The samples of the next update and the pending episodes they consume.
@@ -276,7 +370,7 @@ class CoDesignCallback(BaseCallback):
     def _interval(self, t: float) -> tuple[int, float, float]:
         """``(index, start, end)`` of the interval between phase changes (end of warm-up, each
         pruning, start of fine-tuning) that holds step ``t``."""
-        s, total = self.schedule, self.total_timesteps
+        s, total = self.clock, self.total_timesteps
         bounds = [f * total for f in (s.warmup, *s.prune_at, 1.0 - s.finetune)]
         k = max(0, sum(b <= t for b in bounds) - 1)
         return k, bounds[k], bounds[min(k + 1, len(bounds) - 1)]
@@ -299,8 +393,8 @@ class CoDesignCallback(BaseCallback):
         if config.lr is not None:
             if not config.linear_decay:
                 return config.lr
-            start = self.schedule.warmup * self.total_timesteps
-            end = (1.0 - self.schedule.finetune) * self.total_timesteps
+            start = self.clock.warmup * self.total_timesteps
+            end = (1.0 - self.clock.finetune) * self.total_timesteps
             remaining = (end - t) / max(1.0, end - start)
             return config.lr * min(1.0, max(0.0, remaining))
         k, start, end = self._interval(t)
@@ -368,7 +462,7 @@ class CoDesignCallback(BaseCallback):
             return int(self.prune_designs)
         buffer = self.model.ep_info_buffer if self.model is not None else None
         length = float(np.mean([e["l"] for e in buffer])) if buffer else 1000.0
-        per_pruning = self.prune_budget * self.total_timesteps / len(self.schedule.prune_at)
+        per_pruning = self.prune_budget * self.total_timesteps / len(self.clock.prune_at)
         n = int(per_pruning // (self.distribution.n_alive * max(1.0, length)))
         return int(min(PRUNE_DESIGNS_MAX, max(PRUNE_DESIGNS_MIN, n)))
 
@@ -387,8 +481,7 @@ class CoDesignCallback(BaseCallback):
         # and a critic's too).
         self.optimizer.reset()
         if self.model is not None:
-            for optimizer in learner_optimizers(self.model):
-                optimizer.state.clear()
+            reset_learner_optimizers(self.model)
         self._record(
             "prune",
             scores=[None if not math.isfinite(s) else s for s in scores.tolist()],
@@ -435,6 +528,9 @@ class CoDesignCallback(BaseCallback):
         self.logger.record("design/updates", self.design_updates)
         self.logger.record("design/eval_timesteps", self.eval_timesteps)
         self.logger.record("design/pending_episodes", len(self._episodes))
+        gate = self.gate_value()
+        if gate is not None:
+            self.logger.record("design/gate", gate)
         for key, value in self.last_stats.items():
             if value is not None:
                 self.logger.record(f"design/{key}", value)
@@ -470,6 +566,7 @@ class CoDesignCallback(BaseCallback):
             "design_updates": self.design_updates,
             "prunes_done": self.prunes_done,
             "finetuning": self.finetuning,
+            "design_start": self.design_start,
             "next_histogram": self.next_histogram,
             "last_stats": self.last_stats,
             "rng": self.rng.bit_generator.state,
@@ -492,6 +589,10 @@ class CoDesignCallback(BaseCallback):
         self.design_updates = int(state["design_updates"])
         self.prunes_done = int(state["prunes_done"])
         self.finetuning = bool(state["finetuning"])
+        # Checkpoints from before gated schedules hold no start; a clock schedule's is its
+        # warm-up's end (it decides no phase, only whether the start is still to be recorded).
+        start = state.get("design_start", self.schedule.warmup * self.total_timesteps)
+        self.design_start = None if start is None else int(start)
         self.next_histogram = state["next_histogram"]
         self.last_stats = dict(state["last_stats"])
         self.rng.bit_generator.state = state["rng"]

@@ -64,7 +64,7 @@ class ProgressBar(BaseCallback):
         if self.bar is None:
             return
         cd = self.codesign
-        phase = cd.schedule.phase(self.num_timesteps, cd.total_timesteps)
+        phase = cd.phase()
         returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
         # Not drawn here (an off-policy learner starts a rollout every step): the bar redraws
         # itself at most every half second.

@@ -1,7 +1,10 @@
 """The learners co-design and the baselines can train with: SB3 and sb3-contrib algorithms.
 
 :data:`LEARNERS` (chosen by a preset's ``algo``): ``ppo`` (default), ``a2c``, ``trpo`` and
-``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq`` off-policy. PPO's
+``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq`` off-policy, and the same
+off-policy algorithms in JAX from SBX (``sbx_sac``, ``sbx_tqc``, ``sbx_crossq``: the optional
+extra ``pip install "gym-morph[sbx]"``; SBX subclasses SB3's base classes, so the callbacks,
+vector envs, checkpoints and evaluation are the same). PPO's
 hyperparameters are a preset's own fields (:data:`PPO_FIELDS` of :mod:`codesign.presets`); every
 other learner starts from RL Baselines3 Zoo's MuJoCo settings, as :class:`Learner` ``settings``
 say (file and entry in ``source``), and a preset's ``algo_kwargs`` changes any of them. What
@@ -26,7 +29,7 @@ class Learner:
 
     Attributes:
         name: The name ``algo`` takes (``"sac"``).
-        package: ``"stable_baselines3"`` or ``"sb3_contrib"``.
+        package: ``"stable_baselines3"``, ``"sb3_contrib"`` or ``"sbx"``.
         class_name: The algorithm's class in that package (``"SAC"``).
         on_policy: Whether it learns from its own rollouts only (no replay buffer).
         policy: The policy class name it is built with.
@@ -35,6 +38,8 @@ class Learner:
             TD3) and learning rates written ``"lin_X"`` (linear decay from X to 0, the Zoo's
             notation).
         source: Where ``settings`` come from.
+        extra: The optional extra of gym-morph that installs ``package`` (None: installed
+            with gym-morph).
     """
 
     name: str
@@ -44,13 +49,27 @@ class Learner:
     policy: str = "MlpPolicy"
     settings: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
+    extra: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "settings", freeze(self.settings))
 
     def load(self) -> type:
-        """The algorithm's class (importing sb3-contrib only when it is needed)."""
-        return getattr(importlib.import_module(self.package), self.class_name)
+        """The algorithm's class (importing sb3-contrib or SBX only when it is needed).
+
+        Raises:
+            ValueError: If its package is an optional extra that is not installed.
+        """
+        try:
+            module = importlib.import_module(self.package)
+        except ImportError as err:
+            if self.extra is None:
+                raise
+            raise ValueError(
+                f"algo {self.name!r} needs the package {self.package!r}, which is not "
+                f'installed ({err}); install it with: pip install "gym-morph[{self.extra}]"'
+            ) from None
+        return getattr(module, self.class_name)
 
 
 #: The learner a run uses unless told otherwise.
@@ -130,6 +149,26 @@ LEARNERS: dict[str, Learner] = {
             "step on a CPU, see results/learners/README.md; "
             'algo_kwargs \'{"policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [256, 256]}}}\' '
             "is a lighter choice)",
+        ),
+        # SBX's algorithms take the settings of their SB3 and sb3-contrib counterparts.
+        Learner(
+            "sbx_sac", "sbx", "SAC", on_policy=False, extra="sbx",
+            settings={"learning_starts": 10_000},
+            source="as sac: sac.yml Hopper-v3",
+        ),
+        Learner(
+            "sbx_tqc", "sbx", "TQC", on_policy=False, extra="sbx",
+            settings={"learning_starts": 10_000, "top_quantiles_to_drop_per_net": 5},
+            source="as tqc: the Zoo's MuJoCo setting of SAC, top_quantiles_to_drop_per_net 5",
+        ),
+        Learner(
+            "sbx_crossq", "sbx", "CrossQ", on_policy=False, extra="sbx",
+            settings={
+                "buffer_size": 1_000_000, "learning_rate": 1e-3, "learning_starts": 5000,
+                "policy_delay": 3,
+                "policy_kwargs": {"net_arch": {"pi": [256, 256], "qf": [2048, 2048]}},
+            },
+            source="as crossq: crossq.yml Hopper-v4",
         ),
     )
 }  # fmt: skip

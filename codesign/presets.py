@@ -46,24 +46,43 @@ from codesign.learners import (
     parse_schedule,
 )
 
+#: The gates a :class:`Schedule` can wait on before its design phase (``Schedule.gate``).
+GATES = ("length",)
+
 
 @dataclass(frozen=True)
 class Schedule:
     """When the design distribution is frozen, learned, pruned and fixed, as budget fractions.
 
+    By default the clock alone decides. With a ``gate`` the warm-up lasts until the policy
+    passes it (checked before every rollout from ``warmup`` on), or until ``deadline``,
+    whichever comes first; the prunings and the start of fine-tuning move by the same delay, so
+    the design phase keeps its length and fine-tuning is what gets shorter.
+
     Attributes:
         warmup: First fraction of the budget: the policy learns, designs are sampled, the
-            distribution does not move.
+            distribution does not move. With a gate: the shortest warm-up.
         prune_at: Fractions at which the worse half of the alive components is dropped.
         finetune: Last fraction: every env uses the mode design and only the policy learns.
+            With a gate: the longest fine-tuning (the delay comes out of it).
+        gate: None (the clock alone) or ``"length"``: the mean length of the last training
+            episodes over the mixture (Monitor's window of 100) reaches ``gate_level`` times
+            the env's episode limit; so the design is scored by a policy that stays up, whose
+            returns then rank the bodies by how they move rather than by how long they last.
+        gate_level: The gate's threshold, a fraction of the episode limit.
+        deadline: With a gate: the latest fraction at which the design phase starts.
     """
 
     warmup: float = 0.1
     prune_at: tuple[float, ...] = (0.2, 0.3, 0.4)
     finetune: float = 0.1
+    gate: str | None = None
+    gate_level: float = 0.5
+    deadline: float | None = None
 
     def validate(self, total_timesteps: int, rollout_size: int) -> None:
-        """Check the fractions and that each phase holds at least one PPO rollout.
+        """Check the fractions and that each phase holds at least one PPO rollout (with a gate,
+        at the deadline too).
 
         Raises:
             ValueError: With what is wrong and the smallest budget that would do.
@@ -79,8 +98,10 @@ class Schedule:
                 f"schedule prune_at={self.prune_at} must be increasing and lie between "
                 f"warmup={self.warmup} and 1 - finetune={1 - self.finetune}"
             )
-        design_phase = 1.0 - self.finetune - self.warmup
-        shortest = min(f for f in (self.warmup, design_phase, self.finetune) if f > 0)
+        self._validate_gate()
+        latest = self.shifted(self.deadline - self.warmup) if self.gate else self
+        design_phase = 1.0 - latest.finetune - latest.warmup
+        shortest = min(f for f in (self.warmup, design_phase, latest.finetune) if f > 0)
         needed = int(-(-rollout_size // shortest))  # ceil
         if total_timesteps < needed:
             raise ValueError(
@@ -90,8 +111,47 @@ class Schedule:
                 "fewer envs or steps per rollout"
             )
 
+    def _validate_gate(self) -> None:
+        if self.gate is None:
+            if self.deadline is not None:
+                raise ValueError(
+                    f"schedule deadline={self.deadline} needs a gate to wait on; set gate to "
+                    f"one of {list(GATES)}, or drop the deadline"
+                )
+            return
+        if self.gate not in GATES:
+            raise ValueError(f"schedule gate={self.gate!r} is not one of {list(GATES)} (or None)")
+        if not 0 < self.gate_level <= 1:
+            raise ValueError(
+                f"schedule gate_level={self.gate_level} must be in (0, 1]: a fraction of the "
+                "episode limit"
+            )
+        if self.deadline is None:
+            raise ValueError(
+                f"schedule gate={self.gate!r} needs a deadline, the latest budget fraction at "
+                f"which the design phase starts (between warmup={self.warmup} and "
+                f"warmup + finetune={self.warmup + self.finetune}), e.g. "
+                f'{{"deadline": {round(self.warmup + self.finetune / 2, 3)}}}'
+            )
+        if not self.warmup <= self.deadline < self.warmup + self.finetune:
+            raise ValueError(
+                f"schedule deadline={self.deadline} must be at least warmup={self.warmup} and "
+                f"less than warmup + finetune={self.warmup + self.finetune}, so that a run whose "
+                "gate never opens still fine-tunes a body"
+            )
+
+    def shifted(self, delay: float) -> Schedule:
+        """The clock schedule of a design phase that starts ``delay`` (a budget fraction) after
+        ``warmup``: every phase change moves by it, fine-tuning is that much shorter."""
+        return Schedule(
+            warmup=self.warmup + delay,
+            prune_at=tuple(p + delay for p in self.prune_at),
+            finetune=self.finetune - delay,
+        )
+
     def phase(self, timesteps: int, total_timesteps: int) -> str:
-        """``"warmup"``, ``"design"`` or ``"finetune"`` at ``timesteps`` of the budget."""
+        """``"warmup"``, ``"design"`` or ``"finetune"`` at ``timesteps`` of the budget, by the
+        clock (a gated schedule's phase is the callback's, :meth:`CoDesignCallback.phase`)."""
         if timesteps < self.warmup * total_timesteps:
             return "warmup"
         if timesteps < (1.0 - self.finetune) * total_timesteps:

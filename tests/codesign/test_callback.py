@@ -262,3 +262,75 @@ def test_the_mixtures_initial_width_is_a_setting(tmp_path):
     )  # fmt: skip
     np.testing.assert_allclose(spies[0].stds, 0.2, rtol=1e-12)
     assert RunDir(tmp_path / "run").config()["preset"]["init_std"] == 0.2
+
+
+# Gated schedules on the toy env: its episodes last 8 steps, and with an episode limit of 16
+# the gate reads 0.5 from the first full window of episodes on.
+GATED = dict(
+    env_kwargs={"max_episode_steps": 2 * LENGTH},
+    schedule={"warmup": 0.1, "prune_at": (0.3, 0.5), "finetune": 0.4, "deadline": 0.25},
+)
+
+
+def phase_changes(out):
+    history = RunDir(out).records(DESIGN_HISTORY)
+    return {e: [h for h in history if h["event"] == e] for e in ("design", "prune", "finetune")}
+
+
+def test_a_clock_schedule_records_the_start_of_its_design_phase(tmp_path):
+    _, cd = train(str(tmp_path / "run"))
+    (start,) = phase_changes(tmp_path / "run")["design"]
+    rollout = BATCH["n_envs"] * BATCH["n_steps"]
+    assert 0.1 * T <= start["timesteps"] < 0.1 * T + rollout
+    assert start["reason"] == "clock" and start["gate"] is None
+    assert cd.design_start == start["timesteps"]
+
+
+@pytest.mark.parametrize(
+    "level, reason, start",
+    [(0.5, "gate", 0.1), (0.9, "deadline", 0.25)],
+)
+def test_a_gated_design_phase_starts_when_the_gate_opens_or_at_its_deadline(
+    tmp_path, level, reason, start
+):
+    schedule = {**GATED["schedule"], "gate": "length", "gate_level": level}
+    out = str(tmp_path / "run")
+    _, cd = train(out, **{**GATED, "schedule": schedule})
+    changes = phase_changes(out)
+    rollout = BATCH["n_envs"] * BATCH["n_steps"]
+    (begun,) = changes["design"]
+    assert begun["reason"] == reason and begun["gate"] == pytest.approx(0.5)
+    assert start * T <= begun["timesteps"] < start * T + rollout
+    delay = begun["timesteps"] / T - 0.1
+    # Every later phase change moves by the delay; nothing is learned before the start.
+    for h, fraction in zip(changes["prune"], (0.3, 0.5)):
+        assert (fraction + delay) * T <= h["timesteps"] < (fraction + delay) * T + rollout
+    (finetune,) = changes["finetune"]
+    assert (0.6 + delay) * T <= finetune["timesteps"] < (0.6 + delay) * T + rollout
+    updates = [h for h in RunDir(out).records(DESIGN_HISTORY) if h["event"] == "update"]
+    assert updates and min(h["timesteps"] for h in updates) > begun["timesteps"]
+    assert cd.design_start == begun["timesteps"]
+
+
+def test_a_gate_needs_an_episode_limit_and_says_so_before_training(tmp_path):
+    schedule = {**GATED["schedule"], "gate": "length"}
+    with pytest.raises(ValueError, match="has no.*max_episode_steps|max_episode_steps"):
+        train(str(tmp_path / "run"), schedule=schedule)
+
+
+@pytest.mark.parametrize("interrupt", [3000, 6500])
+def test_a_gated_run_resumes_with_its_design_start(tmp_path, interrupt):
+    # Interrupted with the gate still closed (3000) or after the deadline opened it (6500).
+    schedule = {**GATED["schedule"], "gate": "length", "gate_level": 0.9}
+    out = str(tmp_path / "run")
+    settings = {**GATED, "schedule": schedule}
+    with pytest.raises(KeyboardInterrupt):
+        train(out, checkpoint_every=1024, extra=[Interrupt(interrupt)], **settings)
+    _, cd = train(out, resume=True, **settings)
+    changes = phase_changes(out)
+    (begun,) = changes["design"]
+    assert begun["reason"] == "deadline" and cd.design_start == begun["timesteps"]
+    delay = begun["timesteps"] / T - 0.1
+    rollout = BATCH["n_envs"] * BATCH["n_steps"]
+    for h, fraction in zip(changes["prune"], (0.3, 0.5)):
+        assert (fraction + delay) * T <= h["timesteps"] < (fraction + delay) * T + rollout

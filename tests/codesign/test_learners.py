@@ -1,5 +1,6 @@
 """Co-design with every learner of ``codesign.LEARNERS``, on-policy and off-policy."""
 
+import importlib.util
 import json
 import os
 
@@ -9,7 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import codesign
 from codesign import cli
-from codesign.callback import learner_optimizers
+from codesign.callback import learner_optimizers, learner_train_states, reset_learner_optimizers
 from codesign.checkpoint import load_checkpoint
 from codesign.envs import DesignVecNormalize, check_design_env, make_vec_env
 from codesign.evaluation import EpisodeRunner, policy_actor
@@ -33,7 +34,28 @@ TINY = {
     "td3": {**OFF_POLICY, "policy_kwargs": {"net_arch": [32, 32]}},
     "tqc": {**OFF_POLICY, "policy_kwargs": {"net_arch": [32, 32], "n_quantiles": 5}},
     "crossq": {**OFF_POLICY, "policy_kwargs": {"net_arch": {"pi": [32, 32], "qf": [32, 32]}}},
+    "sbx_sac": {**OFF_POLICY, "policy_kwargs": {"net_arch": [32, 32]}},
+    "sbx_tqc": {**OFF_POLICY, "policy_kwargs": {"net_arch": [32, 32], "n_quantiles": 5}},
+    "sbx_crossq": {
+        **OFF_POLICY, "policy_kwargs": {"net_arch": {"pi": [32, 32], "qf": [32, 32]}},
+    },
 }  # fmt: skip
+#: Whether the optional SBX learners can run here (the test extra installs them).
+SBX = importlib.util.find_spec("sbx") is not None
+#: Every learner, those of an extra that is not installed skipped with the reason.
+ALGOS = [
+    pytest.param(
+        algo,
+        marks=pytest.mark.skipif(
+            LEARNERS[algo].extra is not None and not SBX,
+            reason=f"{algo} is the optional extra gym-morph[{LEARNERS[algo].extra}]",
+        ),
+    )
+    for algo in sorted(LEARNERS)
+]
+#: On the Morph Hopper through the CLI, one SBX learner stands for the three (they share SBX's
+#: base class; each costs 30-60 s of JIT compilation on a CPU).
+CLI_ALGOS = [p for p in ALGOS if LEARNERS[p.values[0]].extra is None or p.values[0] == "sbx_tqc"]
 #: The toy settings without PPO's own fields (the other learners take theirs from algo_kwargs).
 CODESIGN = {k: v for k, v in TOY.items() if k not in ("n_steps", "batch_size", "n_epochs")}
 
@@ -44,7 +66,7 @@ def settings(algo, **more):
 
 
 @pytest.mark.heavy
-@pytest.mark.parametrize("algo", sorted(LEARNERS))
+@pytest.mark.parametrize("algo", ALGOS)
 def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(algo, tmp_path):
     out = str(tmp_path / "run")
     total = 8192
@@ -80,7 +102,7 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
 
 
 @pytest.mark.heavy
-@pytest.mark.parametrize("algo", sorted(LEARNERS))
+@pytest.mark.parametrize("algo", CLI_ALGOS)
 def test_every_learner_runs_codesign_on_the_morph_hopper(algo, tmp_path, hopper_flags, capsys):
     flags = [f for f in hopper_flags]
     if algo != "ppo":  # PPO's own sizes are its flags; the others take algo-kwargs
@@ -140,6 +162,33 @@ def test_pruning_resets_every_optimizer_of_the_learner():
     assert len(learner_optimizers(sac)) == 3  # actor, critic, entropy coefficient
     ppo = build_model(venv, resolve_settings("default"), SPACE.dim, 0)
     assert learner_optimizers(ppo) == [ppo.policy.optimizer]
+    assert reset_learner_optimizers(sac) == 3 and reset_learner_optimizers(ppo) == 1
+
+
+@pytest.mark.skipif(not SBX, reason="SBX is the optional extra gym-morph[sbx]")
+def test_pruning_resets_the_optax_states_of_an_sbx_learner():
+    import jax
+
+    venv = DummyVecEnv([lambda: codesign.envs.make_env(ENV_ID)])
+    s = resolve_settings("default", algo="sbx_tqc", algo_kwargs=TINY["sbx_tqc"])
+    tqc = build_model(venv, s, SPACE.dim, 0)
+    tqc.learn(600)  # past learning_starts: the moments are no longer zero
+    states = learner_train_states(tqc)
+    names = sorted(name for _, name in states)
+    assert names == ["actor_state", "ent_coef_state", "qf1_state", "qf2_state"]
+
+    def moments():
+        leaves = [jax.tree_util.tree_leaves(getattr(o, n).opt_state) for o, n in states]
+        return sum(float(abs(np.asarray(x, dtype=float)).sum()) for xs in leaves for x in xs)
+
+    params = [getattr(o, n).params for o, n in states]
+    before = moments()
+    assert before > 0 and reset_learner_optimizers(tqc) == 4
+    assert moments() < before
+    # The weights stay: only the optimizer's state starts afresh.
+    after = [getattr(o, n).params for o, n in states]
+    for a, b in zip(params, after):
+        assert all(np.array_equal(x, y) for x, y in zip(*map(jax.tree_util.tree_leaves, (a, b))))
 
 
 def test_a_recurrent_policy_keeps_one_state_per_env_slot():
@@ -174,3 +223,14 @@ def test_a_baseline_trains_with_the_learner_and_a_retrain_keeps_it(tmp_path):
     config = RunDir(again.run_dir).config()
     assert again.method == "retrain" and config["preset"]["algo"] == "td3"
     assert config["preset"]["algo_kwargs"] == TINY["td3"]
+
+
+def test_a_learner_of_an_extra_that_is_not_installed_says_how_to_install_it():
+    from codesign.learners import Learner
+
+    missing = Learner("sbx_ghost", "gym_morph_no_such_package", "TQC", on_policy=False, extra="sbx")
+    with pytest.raises(ValueError, match=r"needs the package .*pip install \"gym-morph\[sbx\]\""):
+        missing.load()
+    bare = Learner("ghost", "gym_morph_no_such_package", "TQC", on_policy=False)
+    with pytest.raises(ImportError):  # a package gym-morph installs itself: a broken install
+        bare.load()

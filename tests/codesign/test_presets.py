@@ -146,3 +146,43 @@ def test_adam_fused_gives_ppo_the_fused_adam_and_the_fast_preset_uses_it():
         venv.close()
     with pytest.raises(ValueError, match="PPO's settings"):
         resolve_settings("fast", algo="sac", adam_fused=False)
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"gate": "length"}, ["needs a deadline", '{"deadline": 0.35}']),
+        ({"deadline": 0.3}, ["needs a gate"]),
+        ({"gate": "return", "deadline": 0.3}, ["not one of ['length']"]),
+        ({"gate": "length", "gate_level": 1.5, "deadline": 0.3}, ["(0, 1]"]),
+        ({"gate": "length", "deadline": 0.05}, ["at least warmup=0.1"]),
+        ({"gate": "length", "deadline": 0.6}, ["less than warmup + finetune=0.6", "fine-tunes"]),
+    ],
+)
+def test_bad_gates_are_refused(changes, words):
+    schedule = dataclasses.replace(Schedule(warmup=0.1, finetune=0.5), **changes)
+    with pytest.raises(ValueError) as info:
+        schedule.validate(10**6, 2048)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_a_gated_schedule_shifts_every_phase_change_and_shortens_fine_tuning():
+    s = Schedule(warmup=0.2, prune_at=(0.3, 0.35, 0.4), finetune=0.5, gate="length", deadline=0.4)
+    s.validate(10**6, 2048)
+    late = s.shifted(0.2)
+    assert late.warmup == pytest.approx(0.4) and late.finetune == pytest.approx(0.3)
+    assert late.prune_at == pytest.approx((0.5, 0.55, 0.6)) and late.gate is None
+    # The budget must give fine-tuning a rollout at the deadline too: at a deadline of 0.625
+    # it is 0.125 of T, 2048 / 0.125 steps (at 0.2 it needed only 2048 / 0.2).
+    tight = dataclasses.replace(s, warmup=0.25, deadline=0.625)
+    with pytest.raises(ValueError, match="at least 16384 steps"):
+        tight.validate(16_383, 2048)
+    tight.validate(16_384, 2048)
+
+
+def test_a_preset_takes_a_gate_from_json_values():
+    preset = get_preset("default").replace(schedule={"gate": "length", "deadline": 0.4})
+    assert preset.schedule.gate == "length" and preset.schedule.deadline == 0.4
+    assert preset.schedule.warmup == 0.2 and preset.schedule.gate_level == 0.5
+    assert get_preset("default").schedule.gate is None  # the default keeps the clock
