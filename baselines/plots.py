@@ -149,10 +149,11 @@ def plot_designs(
 
 def learning_curve(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
     """``(steps, returns)``: SB3's ``rollout/ep_rew_mean`` (the mean return of the last 100
-    training episodes) against training steps, of a run or a sweep's best trial."""
-    rows = [r for r in open_run(run_dir).training_progress() if r.get("rollout/ep_rew_mean")]
-    steps = np.array([float(r["time/total_timesteps"]) for r in rows])
-    returns = np.array([float(r["rollout/ep_rew_mean"]) for r in rows])
+    training episodes) against training steps, of a run or a sweep's best trial (thinned, see
+    :meth:`~codesign.rundir.RunDir.curve`; an exported run's from its ``curve.csv``)."""
+    rows = open_run(run_dir).curve()
+    steps = np.array([r["timesteps"] for r in rows])
+    returns = np.array([r["return"] for r in rows])
     return steps, returns
 
 

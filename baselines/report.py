@@ -49,7 +49,7 @@ from baselines.sweepdir import open_run
 from codesign.envs import check_design_env
 from codesign.presets import DESIGN_FIELDS, PRESETS
 from codesign.record import RunResult
-from codesign.rundir import FINAL, RunDirError
+from codesign.rundir import CURVE, FINAL, RunDirError
 
 #: What each method is, for the report.
 METHOD_TEXT = {
@@ -468,8 +468,10 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
 
 def export(out: str, dest: str) -> list[str]:
     """Copy what a study keeps in version control: the spec, ``study.json``, the report, and
-    each run's record files (config.json, final.json, a sweep's sweep.json, trials.csv, ...;
-    no policies, checkpoints, TensorBoard files or progress logs).
+    each run's record files (config.json, final.json, a sweep's sweep.json, trials.csv, ...)
+    and its thinned learning curve (``curve.csv``, at most 200 rows: the mean training return
+    and episode length against steps); no policies, checkpoints, TensorBoard files or progress
+    logs.
 
     Returns:
         The files written, relative to ``dest``.
@@ -490,10 +492,14 @@ def export(out: str, dest: str) -> list[str]:
     names = [STUDY_SPEC, STUDY, SUMMARY] + [
         f for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES) if os.path.exists(study.figure(f))
     ]
+    curves = []
     for r in results.runs:
         run = open_run(r.out)
         if run.exists():
             names += [os.path.join(r.name, f) for f in run.record_files()]
+            os.makedirs(os.path.join(dest, r.name), exist_ok=True)
+            if run.write_curve(os.path.join(dest, r.name, CURVE)):
+                curves.append(os.path.join(r.name, CURVE))
     root = os.path.abspath(out)
     for name in names:
         target = os.path.join(dest, name)
@@ -508,7 +514,7 @@ def export(out: str, dest: str) -> list[str]:
                 f.write("\n")
         else:
             shutil.copyfile(study.file(name), target)
-    return names
+    return names + curves
 
 
 def relative_paths(value: Any, root: str) -> Any:

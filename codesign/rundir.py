@@ -31,6 +31,10 @@ from codesign.record import RunResult
 CONFIG = "config.json"
 FINAL = "final.json"
 PROGRESS = "progress.csv"
+#: A run's learning curve, thinned, as an exported study keeps it (progress.csv is not kept).
+CURVE = "curve.csv"
+#: Rows of ``curve.csv`` at most: evenly spaced in training steps.
+CURVE_POINTS = 200
 EPISODES = "episodes.csv"
 DESIGN_HISTORY = "design_history.jsonl"
 HISTOGRAMS = "histograms.jsonl"
@@ -263,6 +267,43 @@ class RunDir(Directory):
         """The learning curve's rows (a sweep's are its best trial's: see
         :class:`baselines.sweepdir.SweepDir`)."""
         return self.progress()
+
+    def curve(self) -> list[dict[str, float]]:
+        """The learning curve: ``timesteps``, ``return`` and ``length`` (SB3's mean return and
+        length of the last 100 training episodes, ``rollout/ep_rew_mean`` and ``ep_len_mean``)
+        at most :data:`CURVE_POINTS` rows evenly spaced in steps, and the last; read from
+        ``curve.csv`` where the progress logs are gone (an exported run)."""
+        rows = [r for r in self.training_progress() if r.get("rollout/ep_rew_mean")]
+        if not rows:
+            if not self.has(CURVE):
+                return []
+            with open(self.file(CURVE), newline="", encoding="utf-8") as f:
+                return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        steps = [float(r["time/total_timesteps"]) for r in rows]
+        keep, mark = [], 0.0
+        for i, step in enumerate(steps):
+            if step >= mark or i == len(steps) - 1:
+                keep.append(i)
+                mark = step + steps[-1] / CURVE_POINTS
+        return [
+            {
+                "timesteps": steps[i],
+                "return": float(rows[i]["rollout/ep_rew_mean"]),
+                "length": float(rows[i].get("rollout/ep_len_mean") or "nan"),
+            }
+            for i in keep
+        ]
+
+    def write_curve(self, path: str) -> bool:
+        """Write :meth:`curve` to ``path`` as CSV; False (nothing written) if there is none."""
+        rows = self.curve()
+        if not rows:
+            return False
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=["timesteps", "return", "length"])
+            writer.writeheader()
+            writer.writerows({k: repr(v) for k, v in r.items()} for r in rows)
+        return True
 
     def progress(self) -> list[dict[str, str]]:
         """The rows of ``progress.csv``, with the parts written before resumes first."""

@@ -80,6 +80,10 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
     assert os.path.join(name("codesign", 0), "config.json") in kept
     assert os.path.join(name("random", 0), "sweep.json") in kept
     assert os.path.join(name("codesign", 1), "failed.json") in kept
+    # Each run's learning curve is kept thinned (curve.csv), so its figure can be drawn again.
+    curve = RunDir(tmp_path / "kept" / name("codesign", 0)).curve()
+    assert os.path.join(name("codesign", 0), "curve.csv") in kept and 2 <= len(curve) <= 201
+    assert curve == RunDir(out / name("codesign", 0)).curve()
     assert not any("checkpoint" in f or "progress" in f or "events" in f for f in kept)
     # Exported records name no path of the machine: the retrain's source is relative to the study.
     for f in kept:

@@ -83,3 +83,26 @@ def test_progress_joins_the_parts_written_before_resumes(tmp_path):
     assert [r["time/total_timesteps"] for r in run.progress()] == ["1", "2", "3"]
     run.keep_progress()
     assert (tmp_path / "progress.2.csv").exists() and not (tmp_path / "progress.csv").exists()
+
+
+def test_the_learning_curve_is_thinned_and_kept_where_the_logs_are_gone(tmp_path):
+    from codesign.rundir import CURVE, CURVE_POINTS, RunDir
+
+    run = RunDir(tmp_path / "run")
+    os.makedirs(run.path)
+    with open(run.file("progress.csv"), "w") as f:
+        f.write("time/total_timesteps,rollout/ep_rew_mean,rollout/ep_len_mean,train/loss\n")
+        f.write("2048,,,0.5\n")  # a row before any episode ended
+        for i in range(1, 1001):
+            f.write(f"{2048 * i},{i / 10},{i % 50},0.1\n")
+    rows = run.curve()
+    assert CURVE_POINTS <= len(rows) <= CURVE_POINTS + 1
+    steps = [r["timesteps"] for r in rows]
+    assert steps[0] == 2048 and steps[-1] == 2048 * 1000 and steps == sorted(steps)
+    assert max(np.diff(steps)) <= 2 * 2048 * 1000 / CURVE_POINTS
+    assert rows[-1] == {"timesteps": 2048000.0, "return": 100.0, "length": 0.0}
+    # An exported copy keeps curve.csv alone, and reads the same curve from it.
+    kept = RunDir(tmp_path / "kept")
+    os.makedirs(kept.path)
+    assert run.write_curve(kept.file(CURVE)) and kept.curve() == rows
+    assert not RunDir(tmp_path / "empty").write_curve(str(tmp_path / "none.csv"))
