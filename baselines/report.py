@@ -12,6 +12,7 @@ progress too, and on one with damaged runs: they are named, and left out of ever
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -33,7 +34,7 @@ from baselines.compare import (
 )
 from baselines.compare import statistics as compare_statistics
 from baselines.plots import learning_curve, plot, plot_designs, plot_learning_curves
-from baselines.spec import METHODS, StudySpec
+from baselines.spec import CODESIGN_METHODS, METHODS, StudySpec
 from baselines.study import PlannedRun, plan
 from baselines.studydir import (
     FIG_CURVES,
@@ -55,12 +56,14 @@ from codesign.rundir import CURVE, FINAL, RunDirError
 METHOD_TEXT = {
     "codesign": "co-design: its final design under its own policy",
     "retrain": "the learner from scratch on a co-design run's final design",
+    "null": "co-design with the returns of every design batch permuted at random",
+    "frozen": "co-design without design updates or pruning: the initial mixture, then its mode",
     "default": "the learner on the default design",
     "random": "random designs, one policy each; the best re-evaluated",
     "bayesopt": "Bayesian optimization, one policy per design; the best re-evaluated",
 }
 #: The methods that learn a design (the others ignore the design-learning fields).
-DESIGN_LEARNING = ("codesign",)
+DESIGN_LEARNING = tuple(CODESIGN_METHODS)
 #: The comparisons of the report: (method, against). Co-design against every other method,
 #: and its designs retrained against the default body (a better body, apart from the policy).
 COMPARISONS = tuple(("codesign", m) for m in METHODS if m != "codesign") + (("retrain", "default"),)
@@ -139,7 +142,8 @@ def load_results(out: str) -> StudyResults:
         run = open_run(r.out)
         if run.is_finished:
             try:
-                results[r.name] = run.final()
+                # A control's record is a co-design run's: the study's method names it.
+                results[r.name] = dataclasses.replace(run.final(), method=r.method)
             except RunDirError as err:
                 damaged[r.name] = str(err)
     status = {r.name: dict(state.get("runs", {}).get(r.name, {"status": "pending"})) for r in runs}

@@ -19,6 +19,10 @@ A study is written as a TOML spec (read with the standard library's ``tomllib``)
     seeds = [0, 1, 2]
     [methods.retrain]              # the learner from scratch for T on co-design's final design
     seeds = [0, 1, 2]              # (of the co-design run of the same seed)
+    [methods.null]                 # co-design with the returns of every design batch permuted
+    seeds = [0, 1, 2]
+    [methods.frozen]               # co-design without design updates or pruning
+    seeds = [0, 1, 2]
     [methods.random]
     seeds = [0, 1, 2]
     budget = 3                     # the whole sweep: 3 T (default 3, the paper's allowance)
@@ -57,13 +61,18 @@ from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, resolve_settings
 
 #: The methods a study can run, in the order of its report (and of every table and plot of
 #: runs, :mod:`baselines.compare`).
-METHODS = ("codesign", "retrain", "default", "random", "bayesopt")
+METHODS = ("codesign", "retrain", "null", "frozen", "default", "random", "bayesopt")
+#: The methods that are co-design runs, and the ``design_learning`` each runs with: the method
+#: and its two controls (:data:`codesign.presets.DESIGN_LEARNINGS`).
+CODESIGN_METHODS = {"codesign": "reinforce", "null": "null", "frozen": "frozen"}
 #: The sweep budgets of the searches, as multiples of T, when the spec gives none.
 BUDGET_FACTORS = {"random": RANDOM_BUDGET_FACTOR, "bayesopt": BAYESOPT_BUDGET_FACTOR}
 #: Keys of a spec, and of its method tables.
 SPEC_KEYS = ("description", "envs", "timesteps", "preset", "overrides", "env_kwargs", "methods")
 METHOD_KEYS = {
     "codesign": ("seeds", "overrides"),
+    "null": ("seeds", "overrides"),
+    "frozen": ("seeds", "overrides"),
     "default": ("seeds", "overrides"),
     "retrain": ("seeds", "overrides", "source"),
     "random": ("seeds", "overrides", "budget", "trial_fraction"),
@@ -334,13 +343,20 @@ def _check_method(
     merged = _check_overrides(
         check, preset, table.get("overrides", {}), path + ("overrides",), overrides
     )
+    if name in CODESIGN_METHODS and "design_learning" in merged:
+        raise check.fail(
+            path,
+            f"methods.{name} sets design_learning = {merged['design_learning']!r}; the method "
+            f"sets it ({CODESIGN_METHODS[name]!r}): run the controls as [methods.null] and "
+            "[methods.frozen]",
+        )
     settings = resolve_settings(preset, **merged)
     out: dict[str, Any] = {"seeds": whole, "overrides": merged}
-    if name == "codesign":
+    if name in CODESIGN_METHODS:
         try:
             settings.schedule.validate(timesteps, settings.rollout_size)
         except ValueError as err:
-            raise check.fail(("timesteps",), f"timesteps for methods.codesign: {err}") from None
+            raise check.fail(("timesteps",), f"timesteps for methods.{name}: {err}") from None
     elif name in ("default", "retrain"):
         if timesteps < settings.rollout_size:
             raise check.fail(

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from baselines.executors import LocalExecutor, SerialExecutor, TrialFn
-from baselines.spec import METHODS, StudySpec, load_spec
+from baselines.spec import CODESIGN_METHODS, METHODS, StudySpec, load_spec
 from baselines.studydir import STUDY, STUDY_SPEC, StudyDir, run_name
 from baselines.sweep import SEARCHES, run_baseline
 from baselines.sweepdir import open_run
@@ -109,7 +109,9 @@ def run_study_run(task: dict[str, Any]) -> dict[str, Any]:
         os.rmdir(run.path)  # left by a failure recorded before the run had made anything
     method, env_id, T = task["method"], task["env_id"], int(task["timesteps"])
     common = {"env_kwargs": task["env_kwargs"], **task["overrides"]}
-    if method == "codesign":
+    if method in CODESIGN_METHODS:
+        if method != "codesign":
+            common["design_learning"] = CODESIGN_METHODS[method]
         if run.exists() and not run.has_config:
             raise RunDirError(
                 f"{run.path} exists but holds no config.json: it is not a run of this study; "

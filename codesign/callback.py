@@ -43,6 +43,9 @@ from codesign.presets import DEFAULT_PRESET, Preset, get_preset
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
 
+#: Seeds the null control's permutations, apart from every other stream of a run.
+NULL_STREAM = 0x6E756C6C
+
 #: Budget-scaled pruning (``prune_designs=None``) scores each alive component with at least
 #: this many designs, and at most the paper's 100.
 PRUNE_DESIGNS_MIN = 3
@@ -109,9 +112,10 @@ class CoDesignCallback(BaseCallback):
         verbose: SB3 verbosity.
 
     Attributes:
-        return_permutation: For measurement only: when set to a generator, the returns of every
-            design batch are permuted at random before the update (a null that keeps
-            everything but the signal; ``benchmarks/design_signal.py`` uses it).
+        return_permutation: When set to a generator, the returns of every design batch are
+            permuted at random before the update (a null that keeps everything but the
+            signal): the settings' ``design_learning="null"`` sets it (and a checkpoint keeps
+            its state); ``benchmarks/design_signal.py`` sets it too.
     """
 
     def __init__(
@@ -150,7 +154,12 @@ class CoDesignCallback(BaseCallback):
         self.eval_deterministic = settings.eval_deterministic
         self.run_dir = None if run_dir is None else RunDir(run_dir)
         self.rng = np.random.default_rng(seed)
+        self.design_learning = settings.design_learning
         self.return_permutation: np.random.Generator | None = None
+        if self.design_learning == "null":
+            # Its own stream: the designs drawn and the evaluation episodes stay those of the
+            # method's run with the same seed.
+            self.return_permutation = np.random.default_rng([seed, NULL_STREAM])
         # Progress, saved in checkpoints.
         self.eval_timesteps = 0
         self.design_updates = 0
@@ -217,7 +226,7 @@ class CoDesignCallback(BaseCallback):
             self._record("init")
 
     def _on_step(self) -> bool:
-        designing = not self.finetuning and self.phase() == "design"
+        designing = self._learning() and self.phase() == "design"
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
             if not done:
                 continue
@@ -244,12 +253,13 @@ class CoDesignCallback(BaseCallback):
             self._check_design_start()
         phase = self.phase()
         changed = self.design_per_rollout
-        if self.design_per_rollout and phase == "design" and not self.finetuning:
+        if self.design_per_rollout and phase == "design" and self._learning():
             if self._batch_ready():
                 self._update()
         clock = self.clock
         while (
             phase != "warmup"
+            and self.design_learning != "frozen"
             and self.prunes_done < len(clock.prune_at)
             and t >= clock.prune_at[self.prunes_done] * self.total_timesteps
             and not self.finetuning
@@ -291,6 +301,10 @@ class CoDesignCallback(BaseCallback):
         if self.schedule.gate is not None and self.design_start is None:
             return "warmup"
         return self.clock.phase(self.num_timesteps, self.total_timesteps)
+
+    def _learning(self) -> bool:
+        # Whether the design can move now (not fine-tuning, not the frozen control).
+        return not self.finetuning and self.design_learning != "frozen"
 
     def gate_value(self) -> float | None:
         """What the schedule's gate measures now: the mean length of the last training
@@ -576,6 +590,9 @@ class CoDesignCallback(BaseCallback):
             "episodes_dropped": self.episodes_dropped,
             "interval": [self._interval_index, self._interval_updates],
             "installed": [np.frombuffer(k).tolist() for k in self._installed],
+            "permutation_rng": None
+            if self.return_permutation is None
+            else self.return_permutation.bit_generator.state,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -607,3 +624,5 @@ class CoDesignCallback(BaseCallback):
         self._installed = {
             np.asarray(u, dtype=np.float64).tobytes() for u in state.get("installed", [])
         }
+        if state.get("permutation_rng") is not None and self.return_permutation is not None:
+            self.return_permutation.bit_generator.state = state["permutation_rng"]

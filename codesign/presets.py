@@ -46,6 +46,14 @@ from codesign.learners import (
     parse_schedule,
 )
 
+#: What the design updates do (``Preset.design_learning``): ``reinforce`` is the method; the
+#: other two are its controls, which keep everything else of a run. ``null`` permutes the
+#: returns of every design batch at random before the update (the design moves, by noise
+#: alone: what the schedule, pruning and the curriculum of bodies give without the signal);
+#: ``frozen`` makes no design update and no pruning (one policy trained on the initial mixture,
+#: then fine-tuned at its mode).
+DESIGN_LEARNINGS = ("reinforce", "null", "frozen")
+
 #: The gates a :class:`Schedule` can wait on before its design phase (``Schedule.gate``).
 GATES = ("length",)
 
@@ -212,6 +220,9 @@ class Preset:
             prunings together may spend on their episodes.
         histogram_designs: Designs per reward histogram.
         histogram_every: Steps between reward histograms (0: none).
+        design_learning: ``reinforce`` (the method), or a control: ``null`` (the returns of
+            every design batch permuted at random) or ``frozen`` (no design update, no
+            pruning); see :data:`DESIGN_LEARNINGS`.
         eval_episodes: Episodes of the final evaluation.
         eval_deterministic: The protocol's action mode: pruning, reward histograms and the
             final score act with the policy's mean action (False: sampled actions).
@@ -258,6 +269,7 @@ class Preset:
     eval_episodes: int = EVAL_EPISODES
     eval_deterministic: bool = EVAL_DETERMINISTIC
     stochastic_eval_episodes: int = STOCHASTIC_EVAL_EPISODES
+    design_learning: str = "reinforce"
 
     def __post_init__(self) -> None:
         # Frozen all the way down: a preset cannot be changed through its algo_kwargs.
@@ -339,6 +351,10 @@ class Preset:
             raise ValueError(f"design_optim.lr={lr} must be positive (or None: the rule)")
         if not travel > 0:
             raise ValueError(f"design_optim.travel={travel} must be positive")
+        if self.design_learning not in DESIGN_LEARNINGS:
+            raise ValueError(
+                f"design_learning={self.design_learning!r} is not one of {list(DESIGN_LEARNINGS)}"
+            )
         if not 0 < self.prune_budget < 1:
             raise ValueError(f"prune_budget={self.prune_budget} must be in (0, 1)")
 
@@ -470,6 +486,7 @@ DESIGN_FIELDS = (
     "prune_budget",
     "histogram_designs",
     "histogram_every",
+    "design_learning",
 )
 
 

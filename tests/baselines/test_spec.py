@@ -71,6 +71,13 @@ budget = 3
         ),  # fmt: skip
         ("timesteps = 100_000", "timesteps = 100_000\nworkers = 2", 3, ["unknown key 'workers'"]),
         ("[methods.codesign]", "[methods.codesign", 7, ["not valid TOML", "line 7"]),
+        (
+            "[methods.retrain]",
+            '[methods.null]\nseeds = [0]\noverrides = {design_learning = "frozen"}\n\n'
+            "[methods.retrain]",
+            10,
+            ["methods.null sets design_learning = 'frozen'", "the method sets it ('null')"],
+        ),  # fmt: skip
     ],
 )
 def test_a_bad_spec_is_refused_with_the_line_that_is_wrong(tmp_path, old, new, line, words):

@@ -117,3 +117,26 @@ def test_a_study_refuses_another_spec_and_a_second_process(tmp_path):
     (not_a_study / "notes.txt").write_text("mine")
     with pytest.raises(RunDirError, match="not a study directory"):
         run_study(spec, str(not_a_study), SerialExecutor(), study_fns.constructed_run)
+
+
+def test_the_null_and_frozen_controls_are_methods_of_a_study(tmp_path):
+    controls = TINY.split("[methods.codesign]")[0] + (
+        "[methods.codesign]\nseeds = [0]\n[methods.null]\nseeds = [0]\n"
+        '[methods.frozen]\nseeds = [0]\n[methods.retrain]\nseeds = [0]\nsource = "frozen"\n'
+    )
+    out = tmp_path / "study"
+    state = run_study(write(tmp_path / "controls.toml", controls), str(out), SerialExecutor())
+    assert {v["status"] for v in state["runs"].values()} == {"done"}
+    learning = {
+        m: json.loads((out / name(m, 0) / "config.json").read_text())["preset"]["design_learning"]
+        for m in ("codesign", "null", "frozen")
+    }
+    assert learning == {"codesign": "reinforce", "null": "null", "frozen": "frozen"}
+    frozen = RunDir(out / name("frozen", 0))
+    assert not [h for h in frozen.records("design_history.jsonl") if h["event"] == "update"]
+    retrain = RunDir(out / name("retrain", 0)).final()
+    assert retrain.design == frozen.final().design
+    # The report names each control by its method, and compares co-design with both.
+    summary = open(write_report(str(out)).path).read()
+    for method in ("null", "frozen"):
+        assert f"| {method} | 1 (0) |" in summary and f"| codesign | {method} |" in summary

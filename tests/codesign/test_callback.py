@@ -334,3 +334,42 @@ def test_a_gated_run_resumes_with_its_design_start(tmp_path, interrupt):
     rollout = BATCH["n_envs"] * BATCH["n_steps"]
     for h, fraction in zip(changes["prune"], (0.3, 0.5)):
         assert (fraction + delay) * T <= h["timesteps"] < (fraction + delay) * T + rollout
+
+
+def test_the_controls_keep_the_run_but_the_design_signal(tmp_path):
+    runs = {}
+    for learning in ("reinforce", "null", "frozen"):
+        out = str(tmp_path / learning)
+        result, cd = train(out, design_learning=learning)
+        history = RunDir(out).records(DESIGN_HISTORY)
+        runs[learning] = (result, cd, {e: [h for h in history if h["event"] == e] for e in
+                                       ("update", "prune", "finetune", "design")})  # fmt: skip
+    (_, method, events), (_, null, null_events) = runs["reinforce"], runs["null"]
+    # The null control takes as many updates, on the same batches, with the returns permuted.
+    assert len(null_events["update"]) == len(events["update"]) > 0
+    assert null.episodes_collected == method.episodes_collected
+    assert len(null_events["prune"]) == 2 and null.return_permutation is not None
+    assert [h["means"] for h in null_events["update"]] != [h["means"] for h in events["update"]]
+    # The frozen control never moves the mixture, prunes nothing, and fine-tunes at its mode.
+    result, frozen, frozen_events = runs["frozen"]
+    assert not frozen_events["update"] and not frozen_events["prune"]
+    assert frozen.distribution.n_alive == 4 and frozen.episodes_collected == 0
+    assert len(frozen_events["finetune"]) == 1 and len(frozen_events["design"]) == 1
+    initial = RunDir(tmp_path / "frozen").records(DESIGN_HISTORY)[0]
+    assert frozen_events["finetune"][0]["means"] == initial["means"]
+    assert [result.design[n] for n in SPACE.names] == pytest.approx(initial["mode"])
+
+
+def test_the_null_control_resumes_with_its_permutations(tmp_path):
+    out = str(tmp_path / "run")
+    with pytest.raises(KeyboardInterrupt):
+        train(out, checkpoint_every=1024, extra=[Interrupt(6500)], design_learning="null")
+    with open(tmp_path / "run" / "checkpoint" / "state.json") as f:
+        state = json.load(f)["callback"]
+    fresh = np.random.default_rng([0, 1]).bit_generator.state
+    assert state["permutation_rng"] is not None and state["permutation_rng"] != fresh
+    _, cd = train(str(tmp_path / "other"), design_learning="null")
+    cd.load_state_dict(state)
+    assert cd.return_permutation.bit_generator.state == state["permutation_rng"]
+    resumed, _ = train(out, resume=True, design_learning="null")
+    assert resumed.timesteps_train >= T
