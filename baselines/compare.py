@@ -177,24 +177,29 @@ def tests_note(numbers: dict[str, Any], of: str = "this study") -> str:
         "`equal_var=False`) and the Mann-Whitney U test over seeds; p-values Holm-corrected "
         f"over the {len(numbers['comparisons'])} comparison(s) of {of} (each test on its "
         "own). Confidence intervals: percentile bootstrap, "
-        f"{stats.BOOTSTRAP_RESAMPLES:,} resamples, seeded; with a handful of seeds they are "
-        "rough."
+        f"{stats.BOOTSTRAP_RESAMPLES:,} resamples, seeded, and Welch's t-interval beside it "
+        "(the bootstrap under-covers with a handful of seeds; both are rough). Power: that of "
+        f"the one-sided Welch test at {stats.POWER_ALPHA} before correction to find a "
+        f"difference of {stats.POWER_EFFECT:.0%} of the second method's mean, at these seeds "
+        "and the spreads seen."
     )
 
 
 def comparisons_table(numbers: dict[str, Any]) -> str:
     """The comparisons of :func:`statistics` as a markdown table."""
     lines = [
-        "| env | method | against | difference of means [95% CI] | Welch t | p (Welch) "
-        "| p (Welch, Holm) | U | p (Mann-Whitney) | p (Mann-Whitney, Holm) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| env | method | against | difference of means [95% CI: bootstrap; Welch t] | Welch t "
+        "| p (Welch) | p (Welch, Holm) | U | p (Mann-Whitney) | p (Mann-Whitney, Holm) "
+        f"| power (+{stats.POWER_EFFECT:.0%}) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in numbers["comparisons"]:
         r = c["result"]
+        power = "-" if r.power is None else f"{r.power:.2f}"
         lines.append(
             f"| {c['env_id']} | {c['method']} | {c['against']} | {r.difference:+,.1f} "
-            f"{interval(r.low, r.high)} | {number(r.welch_t, 2)} | {p_value(r.welch_p)} | "
-            f"{p_value(c['welch_p_holm'])} | {number(r.mwu_u, 1)} | {p_value(r.mwu_p)} | "
-            f"{p_value(c['mwu_p_holm'])} |"
+            f"{interval(r.low, r.high)}; {interval(r.t_low, r.t_high)} | {number(r.welch_t, 2)} "
+            f"| {p_value(r.welch_p)} | {p_value(c['welch_p_holm'])} | {number(r.mwu_u, 1)} | "
+            f"{p_value(r.mwu_p)} | {p_value(c['mwu_p_holm'])} | {power} |"
         )
     return "\n".join(lines)

@@ -19,7 +19,6 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from baselines.compare import method_key
-from baselines.spec import METHODS
 from baselines.sweepdir import open_run
 from codesign.record import RunResult
 from gym_morph import DesignSpace
@@ -41,9 +40,20 @@ def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
+#: Each method's colour in every figure (the controls' between co-design's and the baselines').
+COLORS = {
+    "codesign": "C0",
+    "retrain": "C4",
+    "null": "C5",
+    "frozen": "C6",
+    "default": "C1",
+    "random": "C2",
+    "bayesopt": "C3",
+}
+
+
 def _color(method: str) -> str:
-    colors = ("C0", "C4", "C1", "C2", "C3")
-    return colors[METHODS.index(method)] if method in METHODS else "C7"
+    return COLORS.get(method, "C7")
 
 
 def plot(runs: list[RunResult], path: str | None = None):

@@ -6,14 +6,17 @@ directly:
 
 - :func:`mean_ci`: the mean over seeds with a percentile bootstrap confidence interval;
 - :func:`compare`: the difference of two methods' means with a bootstrap interval (each sample
-  resampled on its own), a one-sided Welch t-test and a one-sided Mann-Whitney U test, both
-  asking whether the first method is better;
+  resampled on its own) and Welch's t-interval beside it, a one-sided Welch t-test and a
+  one-sided Mann-Whitney U test, both asking whether the first method is better, and the power
+  the seeds gave the Welch test (:func:`welch_power`);
 - :func:`holm`: Holm's step-down correction of a family of p-values.
 
 Every bootstrap takes a seeded generator: the same numbers and seed give the same interval.
 The percentile method, not BCa: with 3-5 seeds BCa's acceleration estimate is unstable (and
 undefined for a sample of identical values), and the interval is rough either way; read it as
-the spread the seeds allow, not as a precise bound.
+the spread the seeds allow, not as a precise bound. The percentile bootstrap under-covers at
+small n (its interval of a mean is about sqrt((n - 1) / n) times too narrow, and more so in the
+tails), which is why Welch's t-interval stands beside it.
 """
 
 from __future__ import annotations
@@ -30,6 +33,11 @@ BOOTSTRAP_RESAMPLES = 10_000
 CONFIDENCE = 0.95
 #: Seed of the report's bootstraps.
 BOOTSTRAP_SEED = 0
+#: The effect :func:`compare`'s power is computed for: a difference of this fraction of the
+#: second method's mean (issue 21's target for co-design against the default body: 1.2x).
+POWER_EFFECT = 0.2
+#: The one-sided level of that power.
+POWER_ALPHA = 0.05
 
 
 @dataclass(frozen=True)
@@ -56,6 +64,12 @@ class Comparison:
         welch_p: Its one-sided p-value (alternative: ``a`` greater).
         mwu_u: The Mann-Whitney U statistic of ``a``.
         mwu_p: Its one-sided p-value (alternative: ``a`` greater).
+        t_low: Welch's two-sided t-interval of the difference, at the same level (None when
+            undefined).
+        t_high: Its upper end.
+        power: The power of the one-sided Welch test at :data:`POWER_ALPHA` (uncorrected) to
+            find a difference of :data:`POWER_EFFECT` times ``mean(b)``, at these seed counts
+            and the spreads seen (None when undefined).
     """
 
     n_a: int
@@ -67,6 +81,26 @@ class Comparison:
     welch_p: float | None
     mwu_u: float | None
     mwu_p: float | None
+    t_low: float | None = None
+    t_high: float | None = None
+    power: float | None = None
+
+
+def welch_power(
+    n_a: int, n_b: int, sd_a: float, sd_b: float, effect: float, alpha: float = POWER_ALPHA
+) -> float | None:
+    """The power of the one-sided Welch t-test at ``alpha`` to find a true difference of means
+    ``effect`` (> 0) between samples of ``n_a`` and ``n_b`` with standard deviations ``sd_a``
+    and ``sd_b``: ``P(t > t_crit)`` under the noncentral t with the Welch-Satterthwaite degrees
+    of freedom. None when undefined (fewer than two seeds a side, or no spread)."""
+    if n_a < 2 or n_b < 2:
+        return None
+    va, vb = sd_a**2 / n_a, sd_b**2 / n_b
+    if va + vb <= 0:
+        return None
+    df = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
+    critical = stats.t.ppf(1 - alpha, df)
+    return float(stats.nct.sf(critical, df, effect / np.sqrt(va + vb)))
 
 
 def _finite(value: float) -> float | None:
@@ -135,10 +169,10 @@ def compare(
     if x.size == 0 or y.size == 0:
         raise ValueError("compare needs at least one value on each side")
     difference = float(np.mean(x) - np.mean(y))
-    low = high = welch_t = welch_p = None
+    low = high = welch_t = welch_p = t_low = t_high = power = None
     if x.size >= 2 and y.size >= 2:
         if np.ptp(x) == 0 and np.ptp(y) == 0:
-            low = high = difference
+            low = high = t_low = t_high = difference
         else:
             ci = stats.bootstrap(
                 (x, y),
@@ -152,10 +186,16 @@ def compare(
             low, high = float(ci.low), float(ci.high)
             welch = stats.ttest_ind(x, y, equal_var=False, alternative="greater")
             welch_t, welch_p = _finite(welch.statistic), _finite(welch.pvalue)
+            two_sided = stats.ttest_ind(x, y, equal_var=False).confidence_interval(confidence)
+            t_low, t_high = _finite(two_sided.low), _finite(two_sided.high)
+            effect = POWER_EFFECT * abs(float(np.mean(y)))
+            if effect > 0:
+                sds = float(np.std(x, ddof=1)), float(np.std(y, ddof=1))
+                power = welch_power(int(x.size), int(y.size), *sds, effect)
     mwu = stats.mannwhitneyu(x, y, alternative="greater")
     return Comparison(
         int(x.size), int(y.size), difference, low, high, welch_t, welch_p,
-        _finite(mwu.statistic), _finite(mwu.pvalue),
+        _finite(mwu.statistic), _finite(mwu.pvalue), t_low, t_high, power,
     )  # fmt: skip
 
 

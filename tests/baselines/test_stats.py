@@ -1,6 +1,9 @@
-"""The statistics primitives: Holm's correction and the cases of too few seeds."""
+"""The statistics primitives: Holm's correction, the cases of too few seeds, the t-interval and
+the power."""
 
+import numpy as np
 import pytest
+from scipy import stats as scipy_stats
 
 from baselines import stats
 
@@ -15,3 +18,21 @@ def test_holm_and_the_small_cases():
     assert stats.mean_ci([1.0, 2.0, 4.0], rng=5) == stats.mean_ci([1.0, 2.0, 4.0], rng=5)
     with pytest.raises(ValueError, match="at least one"):
         stats.compare([], [1.0])
+
+
+def test_the_t_interval_and_the_power_match_scipy_and_a_simulation():
+    a, b = [2662.0, 2836.0, 1714.0, 2101.0, 2499.0], [2884.0, 1391.0, 2380.0, 1143.0, 3107.0]
+    c = stats.compare(a, b)
+    ci = scipy_stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert (c.t_low, c.t_high) == pytest.approx((ci.low, ci.high))
+    # The t-interval is wider than the percentile bootstrap's at five seeds a side.
+    assert c.t_high - c.t_low > c.high - c.low
+    # The power for +20% of b's mean, against a simulation of the same test.
+    sd_a, sd_b, effect = np.std(a, ddof=1), np.std(b, ddof=1), 0.2 * np.mean(b)
+    rng = np.random.default_rng(0)
+    x = rng.normal(effect, sd_a, (20_000, 5))
+    y = rng.normal(0.0, sd_b, (20_000, 5))
+    p = scipy_stats.ttest_ind(x, y, axis=1, equal_var=False, alternative="greater").pvalue
+    assert c.power == pytest.approx(np.mean(p < 0.05), abs=0.015)
+    assert stats.welch_power(10, 10, 1.0, 1.0, 1.0) > stats.welch_power(5, 5, 1.0, 1.0, 1.0)
+    assert stats.welch_power(1, 5, 1.0, 1.0, 1.0) is None
