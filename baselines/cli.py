@@ -209,7 +209,9 @@ def _parser() -> argparse.ArgumentParser:
         description="One row per run; per env and method the mean final return over seeds with "
         "a bootstrap interval; each method against each later one (codesign, retrain, default, "
         "random, bayesopt, then others), one-sided Welch and Mann-Whitney tests, "
-        "Holm-corrected over the comparisons printed. The statistics of a study's report.",
+        "Holm-corrected over the comparisons printed. The statistics of a study's report (a "
+        "study's null and frozen controls are co-design runs by their records: compare them "
+        "with `baselines study report`).",
     )
     c.add_argument("run_dirs", nargs="+")
     c.add_argument("--plot", default=None, help="write the Fig. 3-like plot to this PNG")
