@@ -310,7 +310,38 @@ def _settings_lines(results: StudyResults) -> list[str]:
             seeds = ", ".join(map(str, g["seeds"]))
             what = f"Design learning of {g['method']} on {g['env_id']} (seeds {seeds})"
             lines += ["", f"{what}: {values}."]
-    return lines + [""]
+    return lines + ["", code_line(results), ""]
+
+
+def code_line(results: StudyResults) -> str:
+    """Which commits of gym-morph the finished runs ran on (their ``config.json``'s ``code``)."""
+    counts: dict[str, int] = {}
+    for r in results.runs:
+        if r.name not in results.results:
+            continue
+        try:
+            code = open_run(r.out).code()
+        except RunDirError:
+            code = None
+        key = "none" if not code else code["commit"][:12] + (" dirty" if code["dirty"] else "")
+        counts[key] = counts.get(key, 0) + 1
+    if not counts:
+        return "Code: no finished run yet."
+    parts = []
+    for key, n in sorted(counts.items(), key=lambda kv: (kv[0] == "none", -kv[1])):
+        runs = f"{n} run{'s' if n > 1 else ''}"
+        if key == "none":
+            parts.append(f"{runs} recorded none (run before runs recorded it, or not from a git "
+                         "checkout)")  # fmt: skip
+        elif key.endswith(" dirty"):
+            parts.append(f"commit `{key[:-6]}` with uncommitted changes ({runs})")
+        else:
+            parts.append(f"commit `{key}` ({runs})")
+    return (
+        "Code the runs ran on (gym-morph's git commit, from each `config.json`): "
+        + "; ".join(parts)
+        + "."
+    )
 
 
 # ------------------------------------------------------------------------------- the summary

@@ -66,6 +66,15 @@ class SweepDir(RunDir):
             self.config()  # raises the error that says what the directory lacks
         return dict(settings.get("env_kwargs") or {})
 
+    def code(self) -> dict[str, Any] | None:
+        """The commit the sweep ran on: its best trial's (None before it finished)."""
+        if self.has_config:
+            return super().code()
+        if not self.is_finished:
+            return None
+        best = self.trial(str(self.final().extra.get("best_trial")))
+        return best.code() if best.has_config else None
+
     def settings(self) -> dict[str, Any]:
         """Every setting of the sweep's learner: its best trial's (or, when that is gone, the
         preset and overrides in ``sweep.json``).

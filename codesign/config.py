@@ -1,8 +1,11 @@
-"""A run's ``config.json``: what it is, every setting, and the versions it ran on."""
+"""A run's ``config.json``: what it is, every setting, and the versions and code it ran on."""
 
 from __future__ import annotations
 
+import functools
+import os
 import platform
+import subprocess
 import sys
 from typing import Any
 
@@ -30,6 +33,29 @@ def versions() -> dict[str, str]:
         "numpy": np.__version__,
         "python": platform.python_version(),
     }
+
+
+@functools.cache
+def code_revision() -> dict[str, Any] | None:
+    """The git commit of the gym-morph source that runs, and whether its tracked files differ
+    from it (``{"commit": "...", "dirty": False}``); None where the package is not a git
+    checkout (an installed wheel) or git is not there."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(gym_morph.__file__)))
+
+    def git(*args: str) -> str:
+        done = subprocess.run(
+            ["git", "-C", root, *args], capture_output=True, text=True, timeout=10, check=True
+        )
+        return done.stdout.strip()
+
+    try:
+        if os.path.realpath(git("rev-parse", "--show-toplevel")) != os.path.realpath(root):
+            return None  # the package sits inside some other repository
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": commit, "dirty": dirty}
 
 
 def make_config(
@@ -73,5 +99,6 @@ def make_config(
             "high": space.high.tolist(),
         },
         "versions": versions(),
+        "code": code_revision(),
         "command": list(command) if command is not None else list(sys.argv),
     }

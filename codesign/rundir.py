@@ -168,6 +168,15 @@ class RunDir(Directory):
         """
         return dict(self.config()["preset"])
 
+    def code(self) -> dict[str, Any] | None:
+        """The gym-morph commit the run ran on (``config.json``'s ``code``: ``commit`` and
+        ``dirty``), or None where it recorded none.
+
+        Raises:
+            RunDirError: If the directory is not a run directory.
+        """
+        return self.config().get("code")
+
     def update_config(self, **changes: Any) -> None:
         """Rewrite ``config.json`` with some keys changed (atomically)."""
         config = self.config()

@@ -11,6 +11,7 @@ from baselines import cli
 from baselines.executors import LocalExecutor, SerialExecutor
 from baselines.report import write_report
 from baselines.study import run_study
+from codesign.config import code_revision
 from codesign.rundir import RunDir, RunDirError
 from tests.baselines import study_fns
 from tests.baselines.study_fns import TINY, marks, name, write
@@ -140,3 +141,7 @@ def test_the_null_and_frozen_controls_are_methods_of_a_study(tmp_path):
     summary = open(write_report(str(out)).path).read()
     for method in ("null", "frozen"):
         assert f"| {method} | 1 (0) |" in summary and f"| codesign | {method} |" in summary
+    # The report says which commit of the code the runs ran on (a git checkout here).
+    revision = code_revision()
+    assert revision is None or f"commit `{revision['commit'][:12]}`" in summary
+    assert "Code the runs ran on" in summary and "(4 runs)" in summary
