@@ -95,6 +95,11 @@ class _Queue:
         """Wait for a submitted trial to end; return ``(spec, outcome)``."""
         raise NotImplementedError
 
+    def stop(self) -> None:
+        """End the trials in flight before returning (on an interrupt: a study holds its lock
+        until then, so that no second process writes the same runs). The default closes."""
+        self.close()
+
     @property
     def pending(self) -> int:  # pragma: no cover
         """Trials submitted and not yet reported by :meth:`next_done`."""
@@ -162,7 +167,11 @@ class LocalExecutor(_Queue):
         return len(self._futures)
 
     def close(self) -> None:
-        """Stop the worker processes."""
+        """Stop the worker processes, after the trials in flight end (queued ones are dropped).
+
+        Ctrl-C in a terminal reaches the workers too: each run saves a checkpoint and ends. A
+        signal sent to this process alone leaves them running, and this waits for them.
+        """
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
@@ -200,6 +209,10 @@ class SerialExecutor(_Queue):
     def close(self) -> None:
         """Forget the queue."""
         self._queue.clear()
+
+
+#: How long :meth:`RayExecutor.stop` waits for cancelled tasks to end.
+RAY_STOP_TIMEOUT_S = 300
 
 
 class RayExecutor(_Queue):
@@ -250,6 +263,16 @@ class RayExecutor(_Queue):
     def pending(self) -> int:
         """Tasks submitted and not yet reported."""
         return len(self._refs)
+
+    def stop(self) -> None:
+        """Cancel the tasks in flight (Ray raises KeyboardInterrupt in each: a run saves its
+        checkpoint), wait for them to end, then close."""
+        refs = list(self._refs)
+        for ref in refs:
+            self._ray.cancel(ref)
+        if refs:
+            self._ray.wait(refs, num_returns=len(refs), timeout=RAY_STOP_TIMEOUT_S)
+        self.close()
 
     def close(self) -> None:
         """Shut down the Ray instance if this executor started it."""

@@ -185,8 +185,9 @@ def run_study(
         SpecError: If the spec is wrong, before anything runs.
         RunDirError: If ``out`` holds something else, another study, or is being run by
             another process.
-        KeyboardInterrupt: Passed on after ``study.json`` is written (runs in flight keep
-            what they saved: run the study again to continue).
+        KeyboardInterrupt: Passed on after ``study.json`` is written and the runs in flight
+            have ended (the executor's ``stop``; they keep what they saved: run the study again
+            to continue), with the lock held until then.
     """
     spec, text = load_spec(spec_path)
     study = StudyDir(out)
@@ -269,6 +270,11 @@ def run_study(
                 status[name]["status"] = "pending"
                 status[name].pop("started", None)
             emit("interrupted")
+            # Still holding the lock: the runs in flight end (and save their checkpoints)
+            # before another `study run` may start on the same directory.
+            stop = getattr(executor, "stop", None)
+            if callable(stop):
+                stop()
             raise
     return state
 

@@ -145,3 +145,27 @@ def test_the_null_and_frozen_controls_are_methods_of_a_study(tmp_path):
     revision = code_revision()
     assert revision is None or f"commit `{revision['commit'][:12]}`" in summary
     assert "Code the runs ran on" in summary and "(4 runs)" in summary
+
+
+class _LockWatchingExecutor(SerialExecutor):
+    """Records whether the study's lock was still held when it was told to stop."""
+
+    def __init__(self, lock):
+        super().__init__()
+        self.lock, self.stopped_with_lock = lock, None
+
+    def stop(self):
+        self.stopped_with_lock = os.path.exists(self.lock)
+        super().stop()
+
+
+def test_an_interrupted_study_ends_its_runs_before_it_lets_go_of_its_lock(tmp_path):
+    # Else a second `study run` could start the same runs while the first one's workers still
+    # write them (a signal to the main process alone leaves its workers running).
+    spec = write(tmp_path / "tiny.toml", TINY)
+    out = tmp_path / "study"
+    (tmp_path / f"interrupt_{name('codesign', 0)}").touch()
+    executor = _LockWatchingExecutor(str(out / "study.lock"))
+    with pytest.raises(KeyboardInterrupt):
+        run_study(spec, str(out), executor, study_fns.instrumented_run)
+    assert executor.stopped_with_lock is True and not (out / "study.lock").exists()
