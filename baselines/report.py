@@ -401,10 +401,14 @@ def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list
         "",
         "## Comparisons",
         "",
-        tests_note(numbers),
-        "",
-        comparisons_table(numbers),
     ]
+    if numbers["comparisons"]:
+        lines += [tests_note(numbers), "", comparisons_table(numbers)]
+    else:
+        lines += [
+            "None: a comparison needs finished runs of both its methods on an env "
+            f"({', '.join(f'{a} against {b}' for a, b in COMPARISONS)})."
+        ]
     lines += ["", "## What the numbers show", ""]
     lines += [_reading(c, results) for c in numbers["comparisons"]] or ["- no comparison yet."]
     lines += [

@@ -203,3 +203,13 @@ def test_the_committed_study_s_report_is_made_again_with_its_numbers(tmp_path):
     assert '"travel": 1.0' in settings and "`design_optim.travel` = 1.0" in settings
     # An exported study keeps no progress logs: its learning curves stay as they were drawn.
     assert "](learning_curves.png)" in after and (copy / "learning_curves.png").exists()
+
+
+def test_a_study_of_one_method_says_it_has_no_comparison(tmp_path):
+    one = 'envs = ["MorphHopper-v0"]\ntimesteps = 4096\n[methods.default]\nseeds = [0, 1]\n'
+    out = str(tmp_path / "study")
+    run_study(write(tmp_path / "one.toml", one), out, SerialExecutor(), study_fns.constructed_run)
+    summary = open(write_report(out).path).read()
+    section = summary.split("## Comparisons")[1].split("## What the numbers show")[0]
+    assert "None: a comparison needs finished runs of both its methods" in section
+    assert "| env | method | against |" not in section
