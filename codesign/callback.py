@@ -39,7 +39,7 @@ from codesign.distribution import (
     MixtureSampler,
 )
 from codesign.evaluation import EVAL_ENVS, EpisodeRunner, episode_runner, policy_actor
-from codesign.presets import DEFAULT_PRESET, Preset, get_preset
+from codesign.presets import DEFAULT_PRESET, Preset, Schedule, get_preset
 from codesign.rundir import DESIGN_HISTORY, HISTOGRAMS, RunDir
 from gym_morph import DesignSpace
 
@@ -165,8 +165,8 @@ class CoDesignCallback(BaseCallback):
         self.design_updates = 0
         self.prunes_done = 0
         self.finetuning = False
-        # The step at which the design phase began (None: not yet), and the schedule of phase
-        # changes it sets (for a clock schedule, the schedule itself).
+        # The step at which the design phase began (None: not yet; it sets the clock of a
+        # gated schedule), and the env's episode limit that the gate measures against.
         self.design_start: int | None = None
         self._episode_limit: int | None = None
         self.next_histogram = 0 if self.histogram_every else None
@@ -285,7 +285,7 @@ class CoDesignCallback(BaseCallback):
 
     # ---------------------------------------------------------------------------- the work
     @property
-    def clock(self):
+    def clock(self) -> Schedule:
         """The schedule of phase changes by the step count: the schedule itself, or for a gated
         one, shifted by the delay of the design phase's start (while the gate is closed, as if
         it opened at the deadline)."""
