@@ -315,7 +315,7 @@ def _settings_lines(results: StudyResults) -> list[str]:
 
 def code_line(results: StudyResults) -> str:
     """Which commits of gym-morph the finished runs ran on (their ``config.json``'s ``code``)."""
-    counts: dict[str, int] = {}
+    counts: dict[tuple[str, bool] | None, int] = {}
     for r in results.runs:
         if r.name not in results.results:
             continue
@@ -323,25 +323,22 @@ def code_line(results: StudyResults) -> str:
             code = open_run(r.out).code()
         except RunDirError:
             code = None
-        key = "none" if not code else code["commit"][:12] + (" dirty" if code["dirty"] else "")
+        key = (code["commit"][:12], bool(code["dirty"])) if code else None
         counts[key] = counts.get(key, 0) + 1
     if not counts:
         return "Code: no finished run yet."
     parts = []
-    for key, n in sorted(counts.items(), key=lambda kv: (kv[0] == "none", -kv[1])):
+    for key, n in sorted(counts.items(), key=lambda kv: (kv[0] is None, -kv[1])):
         runs = f"{n} run{'s' if n > 1 else ''}"
-        if key == "none":
-            parts.append(f"{runs} recorded none (run before runs recorded it, or not from a git "
-                         "checkout)")  # fmt: skip
-        elif key.endswith(" dirty"):
-            parts.append(f"commit `{key[:-6]}` with uncommitted changes ({runs})")
+        if key is None:
+            parts.append(
+                f"{runs} recorded none (run before runs recorded it, or not from a git checkout)"
+            )
         else:
-            parts.append(f"commit `{key}` ({runs})")
-    return (
-        "Code the runs ran on (gym-morph's git commit, from each `config.json`): "
-        + "; ".join(parts)
-        + "."
-    )
+            changes = " with uncommitted changes" if key[1] else ""
+            parts.append(f"commit `{key[0]}`{changes} ({runs})")
+    head = "Code the runs ran on (gym-morph's git commit, from each `config.json`)"
+    return f"{head}: {'; '.join(parts)}."
 
 
 # ------------------------------------------------------------------------------- the summary
