@@ -130,5 +130,5 @@ def rewrite_final(run_dir: str) -> RunResult:
 _CONFIG_KEYS = (
     "format", "env_id", "method", "total_timesteps", "seed", "env_kwargs", "preset",
     "design_space", "versions", "command", "design", "vec", "checkpoint_every", "eval_envs",
-    "wall_time_before_s", "eval_seeds",
+    "wall_time_before_s", "eval_seeds", "code",
 )  # fmt: skip
