@@ -169,6 +169,7 @@ class CoDesignCallback(BaseCallback):
         # gated schedule), and the env's episode limit that the gate measures against.
         self.design_start: int | None = None
         self._episode_limit: int | None = None
+        self._clock: tuple[int | None, Schedule] | None = None  # (design_start, its clock)
         self.next_histogram = 0 if self.histogram_every else None
         # Finished design-phase episodes not yet used: (u, component, return).
         self._episodes: list[tuple[np.ndarray, int, float]] = []
@@ -293,8 +294,11 @@ class CoDesignCallback(BaseCallback):
         if s.gate is None:
             return s
         start = self.design_start
-        delay = s.deadline - s.warmup if start is None else start / self.total_timesteps - s.warmup
-        return s.shifted(max(0.0, delay))
+        if self._clock is None or self._clock[0] != start:
+            # Made once per start (phase() reads it at every step), not at every call.
+            delay = (s.deadline if start is None else start / self.total_timesteps) - s.warmup
+            self._clock = (start, s.shifted(max(0.0, delay)))
+        return self._clock[1]
 
     def phase(self) -> str:
         """``"warmup"``, ``"design"`` or ``"finetune"`` now (a closed gate keeps the warm-up)."""
