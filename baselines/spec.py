@@ -43,6 +43,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -280,8 +281,12 @@ def _check_overrides(
         given[key], problem = _field_value(key, value)
         if problem is not None:
             raise check.fail(path + (key,), f"{dotted}.{key} = {value!r} {problem}")
+    # Each field is checked on its own, so that an error points at its line, but with the
+    # learner the table names: algo_kwargs are that learner's keywords, not the preset's.
+    context = {**(base or {}), **{k: given[k] for k in ("algo",) if k in given}}
+    for key, value in overrides.items():
         try:
-            settings = resolve_settings(preset, **{**(base or {}), key: given[key]})
+            settings = resolve_settings(preset, **{**context, key: given[key]})
             settings.schedule.validate(2**62, settings.rollout_size)  # the fractions alone
         except (ValueError, TypeError) as err:
             raise check.fail(path + (key,), f"{dotted}.{key} = {value!r}: {err}") from None
@@ -301,7 +306,11 @@ def _field_value(key: str, value: Any) -> tuple[Any, str | None]:
     if key not in hints:
         return value, None  # an unknown field: resolve_settings says so, with the valid names
     hint = hints[key]
-    allowed = {t for t in (typing.get_args(hint) or (hint,)) if isinstance(t, type)}
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    # A union's members (``int | None``), or the one type; a mapping such as ``algo_kwargs``
+    # (``dict[str, Any]``) is a type of its own, not a union of its arguments.
+    members = typing.get_args(hint) if union else (typing.get_origin(hint) or hint,)
+    allowed = {t for t in members if isinstance(t, type)}
     if bool in allowed:
         return value, None if isinstance(value, bool) else "must be true or false"
     if int in allowed:

@@ -105,6 +105,31 @@ def test_a_good_spec_is_normalized():
     assert list(spec.methods) == ["codesign", "retrain", "random"]
 
 
+def test_a_spec_names_another_learner_with_its_keywords_as_a_table():
+    # algo_kwargs is a TOML table (not a string), checked as keywords of the learner the same
+    # table names, wherever algo comes in it, and at the method's level on top of the spec's.
+    tqc = 'algo = "tqc"\nalgo_kwargs = { gradient_steps = 2, policy_kwargs = { net_arch = [64] } }'
+    spec = parse_spec(GOOD.replace("n_envs = 2", tqc))
+    assert spec.methods["codesign"]["overrides"] == {
+        "algo": "tqc", "algo_kwargs": {"gradient_steps": 2, "policy_kwargs": {"net_arch": [64]}},
+    }  # fmt: skip
+    after = 'algo_kwargs = { gradient_steps = 2 }\nalgo = "tqc"'
+    assert parse_spec(GOOD.replace("n_envs = 2", after)).methods["random"]["overrides"] == {
+        "algo": "tqc", "algo_kwargs": {"gradient_steps": 2},
+    }  # fmt: skip
+    method = GOOD.replace("n_envs = 2", 'algo = "tqc"').replace(
+        "[methods.codesign]\nseeds = [0, 1]",
+        "[methods.codesign]\nseeds = [0, 1]\noverrides = { algo_kwargs = { tau = 0.01 } }",
+    )
+    assert parse_spec(method).methods["codesign"]["overrides"]["algo_kwargs"] == {"tau": 0.01}
+    with pytest.raises(SpecError) as err:
+        parse_spec(GOOD.replace("n_envs = 2", tqc.replace("gradient_steps", "n_epochs")))
+    message = str(err.value)
+    assert message.startswith("spec.toml:6: ") and "['n_epochs'] are not keywords of TQC" in message
+    with pytest.raises(SpecError, match=r"spec.toml:5: .*are not keywords of PPO"):
+        parse_spec(GOOD.replace("n_envs = 2", "algo_kwargs = { gradient_steps = 2 }"))
+
+
 def test_a_spec_of_runs_smaller_than_a_rollout_says_the_smallest_timesteps():
     # GOOD's n_envs = 2: a rollout of 2 x 256 steps; a trial of 0.001 T = 100 steps is short.
     short = GOOD.replace("budget = 3", "budget = 3\ntrial_fraction = 0.001")
