@@ -10,7 +10,7 @@
     baselines retrain RUN_DIR --timesteps T --seed S --out DIR [--preset NAME] [--env-kwargs JSON]
     baselines compare RUN_DIR... [--plot fig3.png]
     baselines study run SPEC.toml --out DIR [--executor local|ray] [--workers N] [--address A]
-                        [--dry-run]
+                        [--restore EXPORT] [--dry-run]
     baselines study report DIR [--export RESULTS_DIR]
 
 The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
@@ -70,7 +70,10 @@ A study spec is TOML:
   seeds = [0, 1, 2]
 
 Each run is one task of the executor (a sweep's trials run one after another inside it).
-Running the same command again continues a killed study. The exit status is 1 when a run
+Running the same command again continues a killed study. On another machine, where the run
+directories are gone, --restore EXPORT continues it from its committed export (the records of
+`baselines study report DIR --export EXPORT`): the finished runs are copied in, the others run.
+The exit status is 1 when a run
 failed or was skipped (the study went on without it), 2 when the spec is wrong.
 """
 
@@ -225,6 +228,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     sr.add_argument("spec", help="the study's TOML spec")
     sr.add_argument("--out", required=True, help="study directory (continued if it holds it)")
+    sr.add_argument(
+        "--restore",
+        default=None,
+        metavar="EXPORT",
+        help="first copy the finished runs of this study's export (the folder that `baselines "
+        "study report DIR --export EXPORT` wrote, the records a repository keeps) into --out, "
+        "so that the study continues on a machine without its run directories",
+    )
     _add_executor_arguments(sr, what="runs")
     sr.add_argument(
         "--dry-run", action="store_true", help="check the spec and show the runs; run nothing"
@@ -421,7 +432,9 @@ def _study_run(args: argparse.Namespace, command: list[str]) -> int:
     try:
         load_spec(args.spec)  # a bad spec is refused before any executor starts
         executor = make_executor(args.executor, args.workers, args.address)
-        state = study.run_study(args.spec, args.out, executor, progress=show, command=command)
+        state = study.run_study(
+            args.spec, args.out, executor, progress=show, command=command, restore=args.restore
+        )
     except (ValueError, ImportError) as err:
         print(f"baselines study run: error: {err}", file=sys.stderr)
         return 2

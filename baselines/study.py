@@ -13,7 +13,9 @@ and the study goes on. The report of its finished runs is :mod:`baselines.report
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -169,6 +171,7 @@ def run_study(
     run_fn: TrialFn = run_study_run,
     progress: Callable[[StudyProgress], None] | None = None,
     command: list[str] | None = None,
+    restore: str | None = None,
 ) -> dict[str, Any]:
     """Run (or continue) the study of ``spec_path`` in ``out``; return its ``study.json``.
 
@@ -180,11 +183,17 @@ def run_study(
         run_fn: Runs one run (top-level, picklable; tests pass instrumented ones).
         progress: Called after every change with a :class:`StudyProgress`.
         command: The command line, recorded in the co-design runs' config.json.
+        restore: An exported study (``baselines study report DIR --export EXPORT``, the records
+            a repository keeps) of this spec: its finished runs are copied into ``out`` first
+            (those ``out`` lacks), so that the study continues on a machine that does not have
+            its run directories. A retrain needs only its source's records, so a restored
+            co-design run can be retrained; an unfinished run starts again from scratch.
 
     Raises:
         SpecError: If the spec is wrong, before anything runs.
         RunDirError: If ``out`` holds something else, another study, or is being run by
-            another process.
+            another process; if ``restore`` is not an export of this spec, or one of its
+            finished runs is in ``out`` unfinished (nothing is copied then).
         KeyboardInterrupt: Passed on after ``study.json`` is written and the runs in flight
             have ended (the executor's ``stop``; they keep what they saved: run the study again
             to continue), with the lock held until then.
@@ -206,10 +215,12 @@ def run_study(
             f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
         )
     runs = plan(spec, out, command)
+    restored = _restorable(restore, spec, runs) if restore is not None else []
     executor = executor if executor is not None else LocalExecutor(1)
     capacity = max(1, int(getattr(executor, "workers", 1)))
     with study.locked():
         study.create(text)
+        saved = _restore(restore, restored, saved) if restore is not None else saved
         state = _initial_state(spec, runs, saved)
         by_name = {r.name: r for r in runs}
         status = state["runs"]
@@ -277,6 +288,61 @@ def run_study(
                 stop()
             raise
     return state
+
+
+def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[PlannedRun]:
+    """The runs of ``runs`` that the exported study ``source`` holds finished and ``out`` does
+    not: checked whole before anything is copied."""
+    exported = StudyDir(source)
+    if not os.path.isfile(exported.file(STUDY)):
+        raise RunDirError(
+            f"--restore {source} is not an exported study (no {STUDY}); give the folder that "
+            "`baselines study report DIR --export FOLDER` wrote"
+        )
+    state = exported.state() or {}
+    if state.get("spec") != spec.to_dict():
+        old = state.get("spec") or {}
+        changed = sorted(
+            k for k in set(old) | set(spec.to_dict()) if old.get(k) != spec.to_dict().get(k)
+        )
+        raise RunDirError(
+            f"--restore {source} is an export of a different study (the specs differ in "
+            f"{changed}); restore it with its own spec ({exported.file(STUDY_SPEC)})"
+        )
+    chosen = []
+    for r in runs:
+        if not open_run(os.path.join(source, r.name)).is_finished:
+            continue
+        here = open_run(r.out)
+        if here.is_finished:
+            continue  # finished here too: this directory's own record is kept
+        if here.exists():
+            raise RunDirError(
+                f"{r.out} holds an unfinished run that {source} has finished; move it away to "
+                "restore the finished one (or run without --restore to continue it)"
+            )
+        chosen.append(r)
+    return chosen
+
+
+def _restore(
+    source: str, runs: list[PlannedRun], saved: dict[str, Any] | None
+) -> dict[str, Any] | None:
+    """Copy ``runs`` from the exported study ``source`` into their directories; ``saved`` with
+    the export's wall times of those runs (the report's time per run)."""
+    exported = StudyDir(source).state() or {}
+    merged = json.loads(json.dumps(saved or {"runs": {}}))
+    merged.setdefault("runs", {})
+    for r in runs:
+        # Through a temporary name, so that a copy cut short is not taken for a finished run.
+        partial = r.out + ".restoring"
+        shutil.rmtree(partial, ignore_errors=True)
+        shutil.copytree(os.path.join(source, r.name), partial)
+        os.replace(partial, r.out)
+        wall = exported.get("runs", {}).get(r.name, {}).get("wall_time_s")
+        if wall is not None:
+            merged["runs"].setdefault(r.name, {})["wall_time_s"] = wall
+    return merged
 
 
 def _initial_state(

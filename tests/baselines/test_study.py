@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -169,3 +170,65 @@ def test_an_interrupted_study_ends_its_runs_before_it_lets_go_of_its_lock(tmp_pa
     with pytest.raises(KeyboardInterrupt):
         run_study(spec, str(out), executor, study_fns.instrumented_run)
     assert executor.stopped_with_lock is True and not (out / "study.lock").exists()
+
+
+@pytest.mark.heavy
+def test_a_study_continues_from_its_export_on_a_machine_without_its_run_directories(tmp_path):
+    # Machine A: co-design seed 0 finishes, seed 1 fails, the study is killed at retrain 0.
+    text = TINY.split("[methods.codesign]")[0] + (
+        "[methods.codesign]\nseeds = [0, 1]\n[methods.retrain]\nseeds = [0, 1]\n"
+        "[methods.default]\nseeds = [0]\n"
+    )
+    spec = write(tmp_path / "tiny.toml", text)
+    first, second = tmp_path / "study-a", tmp_path / "study-b"
+    (tmp_path / f"interrupt_{name('retrain', 0)}").touch()
+    with pytest.raises(KeyboardInterrupt):
+        run_study(spec, str(first), SerialExecutor(), study_fns.instrumented_run)
+    write_report(str(first))
+    kept = tmp_path / "kept"
+    assert cli.main(["study", "report", str(first), "--export", str(kept)]) == 0
+    assert not (kept / name("retrain", 0)).exists()
+    assert marks(tmp_path) == {name("codesign", 0): 1, name("codesign", 1): 1,
+                               name("retrain", 0): 1}  # fmt: skip
+
+    # What is refused, before anything is copied: not an export, an export of another spec, an
+    # unfinished run in --out where the export has it finished.
+    def again(spec_path, restore):
+        return run_study(spec_path, str(second), SerialExecutor(), study_fns.instrumented_run,
+                         restore=restore)  # fmt: skip
+
+    with pytest.raises(RunDirError, match="is not an exported study"):
+        again(spec, str(tmp_path))
+    other = write(tmp_path / "other.toml", text.replace("timesteps = 4096", "timesteps = 8192"))
+    with pytest.raises(RunDirError, match=r"different study \(the specs differ in \['timesteps'\]"):
+        again(other, str(kept))
+    (second / name("codesign", 0)).mkdir(parents=True)  # a study here with that run started
+    for f in ("study.json", "spec.toml"):
+        shutil.copyfile(first / f, second / f)
+    with pytest.raises(RunDirError, match="holds an unfinished run that .* has finished"):
+        again(spec, str(kept))
+    assert sorted(os.listdir(second)) == [name("codesign", 0), "spec.toml", "study.json"]
+    assert os.listdir(second / name("codesign", 0)) == []
+    shutil.rmtree(second)
+
+    # Machine B, from the export alone: the finished run is not run again; the retrain of its
+    # body runs from its records; the failed and never-started runs run.
+    state = again(spec, str(kept))["runs"]
+    assert marks(tmp_path) == {name("codesign", 0): 1, name("codesign", 1): 2,
+                               name("retrain", 0): 2, name("default", 0): 1}  # fmt: skip
+    assert state[name("codesign", 1)]["status"] == "failed"
+    assert state[name("retrain", 1)]["status"] == "skipped"
+    exported = json.loads((kept / "study.json").read_text())["runs"]
+    assert state[name("codesign", 0)]["wall_time_s"] == exported[name("codesign", 0)]["wall_time_s"]
+    source = RunDir(second / name("codesign", 0)).final()
+    assert source == RunDir(first / name("codesign", 0)).final()
+    retrain = RunDir(second / name("retrain", 0)).final()
+    assert retrain.method == "retrain" and retrain.design == source.design
+    assert RunDir(second / name("default", 0)).is_finished
+    summary = open(write_report(str(second)).path).read()
+    assert "| codesign | retrain |" in summary
+    # Run again with the same --restore: nothing is copied over what is now here, nothing reruns.
+    again(spec, str(kept))
+    assert marks(tmp_path)[name("retrain", 0)] == 2 and marks(tmp_path)[name("codesign", 0)] == 1
+    args = cli._parser().parse_args(["study", "run", spec, "--out", "x", "--restore", str(kept)])
+    assert args.restore == str(kept)
