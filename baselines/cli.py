@@ -56,6 +56,10 @@ A study spec is TOML:
   envs = ["MorphHopper-v0"]
   timesteps = 1_000_000            # T
   preset = "default"               # optional
+  order = "seed"                   # optional: whole seeds one after another (default "budget":
+                                   # the longest runs first)
+  hypotheses = ["codesign > default"]  # optional: the pre-registered comparisons, the report's
+                                   # only ones, Holm-corrected over each env's
   [overrides]                      # optional: preset fields of every run
   [env_kwargs."MorphHopper-v0"]    # optional: env keywords, e.g. healthy_reward = 0.5
   [methods.codesign]

@@ -170,13 +170,14 @@ def methods_table(numbers: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def tests_note(numbers: dict[str, Any], of: str = "this study") -> str:
-    """What the comparisons' tests and intervals are, for the text above their table."""
+def tests_note(numbers: dict[str, Any], of: str = "this study", family: str | None = None) -> str:
+    """What the comparisons' tests and intervals are, for the text above their table;
+    ``family`` says what Holm's correction is over (default: every comparison of ``of``)."""
+    family = family or f"the {len(numbers['comparisons'])} comparison(s) of {of}"
     return (
         "One-sided: is the first method better? Welch's t-test (`scipy.stats.ttest_ind`, "
         "`equal_var=False`) and the Mann-Whitney U test over seeds; p-values Holm-corrected "
-        f"over the {len(numbers['comparisons'])} comparison(s) of {of} (each test on its "
-        "own). Confidence intervals: percentile bootstrap, "
+        f"over {family} (each test on its own). Confidence intervals: percentile bootstrap, "
         f"{stats.BOOTSTRAP_RESAMPLES:,} resamples, seeded, and Welch's t-interval beside it "
         "(the bootstrap under-covers with a handful of seeds; both are rough). Power: that of "
         f"the one-sided Welch test at {stats.POWER_ALPHA} before correction to find a "

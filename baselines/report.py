@@ -159,10 +159,19 @@ def statistics(results: StudyResults, seed: int = stats.BOOTSTRAP_SEED) -> dict[
     """The report's numbers: a row per env and method, and every comparison, Holm-corrected.
 
     Those of :func:`baselines.compare.statistics` over the finished runs, with the study's
-    envs and :data:`COMPARISONS` (Holm's family: every comparison of the study, one per test).
+    envs and :data:`COMPARISONS` (Holm's family: every comparison of the study, one per test),
+    or the spec's pre-registered ``hypotheses`` alone (Holm's family: each env's).
     """
     finished = [results.results[r.name] for r in results.runs if r.name in results.results]
-    return compare_statistics(finished, COMPARISONS, results.spec.envs, seed)
+    if not results.spec.hypotheses:
+        return compare_statistics(finished, COMPARISONS, results.spec.envs, seed)
+    # The pre-registered comparisons alone, Holm's family each env's (one robot's hypotheses).
+    numbers: dict[str, Any] = {"methods": [], "comparisons": []}
+    for env in results.spec.envs:
+        part = compare_statistics(finished, results.spec.hypotheses, [env], seed)
+        numbers["methods"] += part["methods"]
+        numbers["comparisons"] += part["comparisons"]
+    return numbers
 
 
 def _reading(c: dict[str, Any], values: StudyResults) -> str:
@@ -399,12 +408,22 @@ def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list
         "## Comparisons",
         "",
     ]
+    pairs = results.spec.hypotheses or COMPARISONS
+    if results.spec.hypotheses:
+        lines += [
+            "The spec's pre-registered hypotheses, one-sided, and no other comparison: "
+            + ", ".join(f"{a} > {b}" for a, b in pairs)
+            + ". Holm's correction is over each env's hypotheses (the p-values of one env "
+            "do not correct another's).",
+            "",
+        ]
     if numbers["comparisons"]:
-        lines += [tests_note(numbers), "", comparisons_table(numbers)]
+        family = "each env's hypotheses" if results.spec.hypotheses else None
+        lines += [tests_note(numbers, family=family), "", comparisons_table(numbers)]
     else:
         lines += [
             "None: a comparison needs finished runs of both its methods on an env "
-            f"({', '.join(f'{a} against {b}' for a, b in COMPARISONS)})."
+            f"({', '.join(f'{a} against {b}' for a, b in pairs)})."
         ]
     lines += ["", "## What the numbers show", ""]
     lines += [_reading(c, results) for c in numbers["comparisons"]] or ["- no comparison yet."]

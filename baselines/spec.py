@@ -13,6 +13,11 @@ A study is written as a TOML spec (read with the standard library's ``tomllib``)
     [env_kwargs."MorphHopper-v0"]  # optional: env keywords of every run of that env
     healthy_reward = 0.5
 
+    order = "budget"               # optional: the runs' order, "budget" (the longest first) or
+                                   # "seed" (every run of a seed before the next seed's)
+    hypotheses = ["codesign > default"]   # optional: the pre-registered comparisons, the
+                                   # report's only ones (Holm's family: each env's)
+
     [methods.codesign]
     seeds = [0, 1, 2]
     [methods.default]              # the learner (PPO) on the default body for T
@@ -69,7 +74,14 @@ CODESIGN_METHODS = {"codesign": "reinforce", "null": "null", "frozen": "frozen"}
 #: The sweep budgets of the searches, as multiples of T, when the spec gives none.
 BUDGET_FACTORS = {"random": RANDOM_BUDGET_FACTOR, "bayesopt": BAYESOPT_BUDGET_FACTOR}
 #: Keys of a spec, and of its method tables.
-SPEC_KEYS = ("description", "envs", "timesteps", "preset", "overrides", "env_kwargs", "methods")
+SPEC_KEYS = (
+    "description", "envs", "timesteps", "preset", "overrides", "env_kwargs", "methods", "order",
+    "hypotheses",
+)  # fmt: skip
+#: The orders a study's runs can start in (:func:`baselines.study.plan`): ``budget``, the
+#: longest first (the workers finish together); ``seed``, every run of a seed before those of
+#: the next (a study cut short has whole seeds of every method, not every seed of a few).
+ORDERS = ("budget", "seed")
 METHOD_KEYS = {
     "codesign": ("seeds", "overrides"),
     "null": ("seeds", "overrides"),
@@ -99,6 +111,10 @@ class StudySpec:
             and for the searches ``budget`` and ``trial_fraction``, for ``retrain``
             ``source``.
         description: Free text for the report.
+        order: The order the runs start in, one of :data:`ORDERS`.
+        hypotheses: The pre-registered comparisons ``(method, against)``, "is ``method``
+            better?": the report makes only these, Holm-corrected over each env's; empty: the
+            report's own (:data:`baselines.report.COMPARISONS`, Holm over the study's).
     """
 
     envs: tuple[str, ...]
@@ -108,6 +124,8 @@ class StudySpec:
     env_kwargs: dict[str, dict[str, Any]]
     methods: dict[str, dict[str, Any]]
     description: str = ""
+    order: str = "budget"
+    hypotheses: tuple[tuple[str, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready copy (what ``study.json`` keeps)."""
@@ -121,6 +139,14 @@ class StudySpec:
                     "overrides": self.overrides,
                     "env_kwargs": self.env_kwargs,
                     "methods": self.methods,
+                    # Only when set, so that the study.json of a spec without them still
+                    # matches its spec.
+                    **({"order": self.order} if self.order != "budget" else {}),
+                    **(
+                        {"hypotheses": [list(h) for h in self.hypotheses]}
+                        if self.hypotheses
+                        else {}
+                    ),
                 }
             )
         )
@@ -136,6 +162,8 @@ class StudySpec:
             env_kwargs={k: dict(v) for k, v in data["env_kwargs"].items()},
             methods={k: dict(v) for k, v in data["methods"].items()},
             description=data.get("description", ""),
+            order=data.get("order", "budget"),
+            hypotheses=tuple((a, b) for a, b in data.get("hypotheses", ())),
         )
 
 
@@ -233,6 +261,10 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
         checked[name] = _check_method(check, name, table, preset, overrides, timesteps)
     if "retrain" in checked:
         _check_retrain(check, checked)
+    order = data.get("order", "budget")
+    if order not in ORDERS:
+        raise check.fail(("order",), f"order = {order!r} must be one of {list(ORDERS)}")
+    hypotheses = _check_hypotheses(check, data.get("hypotheses", []), checked)
     return StudySpec(
         envs=tuple(envs),
         timesteps=timesteps,
@@ -241,7 +273,38 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
         env_kwargs={env: env_kwargs.get(env, {}) for env in envs},
         methods={m: checked[m] for m in METHODS if m in checked},
         description=description,
+        order=order,
+        hypotheses=hypotheses,
     )
+
+
+def _check_hypotheses(
+    check: _Checker, given: Any, methods: dict[str, dict[str, Any]]
+) -> tuple[tuple[str, str], ...]:
+    """``["codesign > default", ...]`` as pairs of the spec's methods."""
+    example = 'hypotheses = ["codesign > default", "retrain > default"]'
+    if not isinstance(given, list) or not all(isinstance(h, str) for h in given):
+        raise check.fail(("hypotheses",), f"hypotheses must list comparisons: {example}")
+    pairs: list[tuple[str, str]] = []
+    for text in given:
+        parts = [p.strip() for p in text.split(">")]
+        if len(parts) != 2 or not all(parts):
+            raise check.fail(
+                ("hypotheses",), f"hypothesis {text!r} must read 'METHOD > METHOD': {example}"
+            )
+        for method in parts:
+            if method not in methods:
+                raise check.fail(
+                    ("hypotheses",),
+                    f"hypothesis {text!r} names {method!r}, which is not a method of this spec "
+                    f"({sorted(methods)})",
+                )
+        pair = (parts[0], parts[1])
+        if pair[0] == pair[1] or pair in pairs:
+            why = "compares a method with itself" if pair[0] == pair[1] else "is given twice"
+            raise check.fail(("hypotheses",), f"hypothesis {text!r} {why}")
+        pairs.append(pair)
+    return tuple(pairs)
 
 
 def _check_env_kwargs(check: _Checker, table: Any, envs: list[str]) -> dict[str, dict]:

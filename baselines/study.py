@@ -65,7 +65,8 @@ class PlannedRun:
 def plan(spec: StudySpec, out: str, command: list[str] | None = None) -> list[PlannedRun]:
     """The runs of a study, in the order they start: the longest first (so that the workers
     finish together), co-design before the other methods at equal budgets (so that the
-    retrains of its runs can start early)."""
+    retrains of its runs can start early). With the spec's ``order = "seed"``, that order
+    within each seed, and the seeds one after another."""
     runs = []
     T = spec.timesteps
     for env in spec.envs:
@@ -95,6 +96,8 @@ def plan(spec: StudySpec, out: str, command: list[str] | None = None) -> list[Pl
                     task["source"] = os.path.join(out, source)
                 runs.append(PlannedRun(name, env, method, seed, steps, source, task))
     order = {m: i for i, m in enumerate(METHODS)}
+    if spec.order == "seed":  # whole seeds first; within one, as below
+        return sorted(runs, key=lambda r: (r.seed, -r.steps, order[r.method], r.env_id))
     return sorted(runs, key=lambda r: (-r.steps, order[r.method], r.env_id, r.seed))
 
 

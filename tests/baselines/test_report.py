@@ -213,3 +213,32 @@ def test_a_study_of_one_method_says_it_has_no_comparison(tmp_path):
     section = summary.split("## Comparisons")[1].split("## What the numbers show")[0]
     assert "None: a comparison needs finished runs of both its methods" in section
     assert "| env | method | against |" not in section
+
+
+def test_pre_registered_hypotheses_are_the_only_comparisons_holm_corrected_per_env(tmp_path):
+    # Two envs (the toy under its two ids), with the same numbers in each.
+    other = "ToyDesign-v0"
+    hypotheses = 'hypotheses = ["codesign > default", "retrain > default"]'
+    text = CONSTRUCTED.replace(
+        f'envs = ["{TOY_ID}"]', f'envs = ["{TOY_ID}", "{other}"]\n{hypotheses}'
+    )
+    out = str(tmp_path / "study")
+    run_study(write(tmp_path / "spec.toml", text), out, SerialExecutor(), study_fns.constructed_run)
+    numbers = statistics(load_results(out))
+    made = [(c["env_id"], c["method"], c["against"]) for c in numbers["comparisons"]]
+    assert made == [(e, m, "default") for e in (TOY_ID, other) for m in ("codesign", "retrain")]
+    values = study_fns.VALUES
+    welch = [
+        scipy_stats.ttest_ind(values[m], values["default"], equal_var=False, alternative="greater")
+        for m in ("codesign", "retrain")
+    ]
+    welch = [w.pvalue for w in welch]
+    for env in (TOY_ID, other):  # each env's two, not all four together
+        held = [c["welch_p_holm"] for c in numbers["comparisons"] if c["env_id"] == env]
+        assert held == pytest.approx(holm_by_hand(welch))
+    assert not np.allclose(holm_by_hand(welch), holm_by_hand(welch + welch)[:2])
+    summary = open(write_report(out).path).read()
+    registered = "codesign > default, retrain > default"
+    assert f"pre-registered hypotheses, one-sided, and no other comparison: {registered}" in summary
+    assert "Holm-corrected over each env's hypotheses" in summary
+    assert "| codesign | random |" not in summary

@@ -7,7 +7,7 @@ import pytest
 
 from baselines.executors import SerialExecutor
 from baselines.spec import SpecError, parse_spec
-from baselines.study import run_study
+from baselines.study import plan, run_study
 from tests.baselines import study_fns
 from tests.baselines.study_fns import write
 
@@ -71,6 +71,26 @@ budget = 3
         ),  # fmt: skip
         ("timesteps = 100_000", "timesteps = 100_000\nworkers = 2", 3, ["unknown key 'workers'"]),
         ("[methods.codesign]", "[methods.codesign", 7, ["not valid TOML", "line 7"]),
+        ("timesteps = 100_000", "timesteps = 100_000\norder = 'fast'", 3, ["must be one of"]),
+        (
+            "timesteps = 100_000",
+            "timesteps = 100_000\nhypotheses = ['codesign > null']",
+            3,
+            ["names 'null', which is not a method of this spec"],
+        ),  # fmt: skip
+        (
+            "timesteps = 100_000",
+            "timesteps = 100_000\nhypotheses = ['codesign beats random']",
+            3,
+            ["must read 'METHOD > METHOD'"],
+        ),  # fmt: skip
+        (
+            "timesteps = 100_000",
+            "timesteps = 100_000\nhypotheses = ['codesign > random', 'codesign>random']",
+            3,
+            ["'codesign>random' is given twice"],
+        ),  # fmt: skip
+        ("timesteps = 100_000", "timesteps = 100_000\nhypotheses = 'a > b'", 3, ["must list"]),
         (
             "[methods.retrain]",
             '[methods.null]\nseeds = [0]\noverrides = {design_learning = "frozen"}\n\n'
@@ -103,6 +123,36 @@ def test_a_good_spec_is_normalized():
     }  # fmt: skip
     assert spec.methods["retrain"]["source"] == "codesign"
     assert list(spec.methods) == ["codesign", "retrain", "random"]
+
+
+def test_a_spec_s_order_and_hypotheses_are_kept_and_order_the_runs():
+    spec = parse_spec(GOOD)
+    assert spec.order == "budget" and spec.hypotheses == ()
+    assert "order" not in spec.to_dict() and "hypotheses" not in spec.to_dict()  # as before them
+    # By budget: the 3 T random search first, then co-design before the retrains.
+    names = [(r.method, r.seed) for r in plan(spec, "out")]
+    assert names == [
+        ("random", 0),
+        ("codesign", 0),
+        ("codesign", 1),
+        ("retrain", 0),
+        ("retrain", 1),
+    ]
+    text = GOOD.replace(
+        "timesteps = 100_000",
+        'timesteps = 100_000\norder = "seed"\nhypotheses = ["codesign > random"]',
+    )
+    spec = parse_spec(text)
+    assert spec.order == "seed" and spec.hypotheses == (("codesign", "random"),)
+    assert type(spec).from_dict(spec.to_dict()) == spec
+    names = [(r.method, r.seed) for r in plan(spec, "out")]
+    assert names == [
+        ("random", 0),
+        ("codesign", 0),
+        ("retrain", 0),
+        ("codesign", 1),
+        ("retrain", 1),
+    ]
 
 
 def test_a_spec_names_another_learner_with_its_keywords_as_a_table():
