@@ -1,6 +1,8 @@
 """A study's spec: every mistake refused with its line before anything runs, and a good spec
 normalized."""
 
+import glob
+import os
 import re
 
 import pytest
@@ -195,3 +197,13 @@ def test_a_spec_of_runs_smaller_than_a_rollout_says_the_smallest_timesteps():
     with pytest.raises(SpecError, match=r"spec.toml:2: timesteps = 100 is less than one rollout "
                        r".*\(ppo: 2048 steps\); use timesteps = 2048 or more"):  # fmt: skip
         parse_spec(one)
+
+
+def test_every_committed_spec_still_parses():
+    # A committed study (or a registered one) must stay runnable with its own spec.
+    root = os.path.join(os.path.dirname(__file__), "..", "..", "results")
+    specs = glob.glob(os.path.join(root, "**", "spec.toml"), recursive=True)
+    assert any(os.path.join("confirm", "spec.toml") in s for s in specs)
+    for path in specs:
+        with open(path, encoding="utf-8") as f:
+            parse_spec(f.read(), source=path)
