@@ -355,6 +355,19 @@ def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list
     """``summary.md``: the tables, what they show, the settings, the figures, the runs."""
     spec = results.spec
     lines = ["# Study: does co-design beat the baselines?", ""]
+    done = sum(1 for r in results.runs if r.name in results.results)
+    left = sum(
+        1 for r in results.runs if results.status[r.name]["status"] in ("pending", "running")
+    )
+    if left:
+        # A study in progress: its p-values are not the study's (and a pre-registered one's
+        # decide nothing until every registered run has finished).
+        lines += [
+            f"**Interim: {done} of {len(results.runs)} runs finished, {left} still to run.** "
+            "The numbers below are of the finished runs only; the study's are those of its "
+            "report once every run has finished.",
+            "",
+        ]
     if spec.description:
         lines += [spec.description, ""]
     T = spec.timesteps

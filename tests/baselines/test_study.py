@@ -42,7 +42,9 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
     assert "Traceback" in failure["traceback"] and "instrumented_run" in failure["traceback"]
     assert events[-1].event == "interrupted" and events[-1].steps_total == 7 * 4096
     # The report works on a study in progress: it reports what finished, lists the rest.
-    assert f"| {name('random', 0)} | pending |" in open(write_report(str(out)).path).read()
+    interim = open(write_report(str(out)).path).read()
+    assert f"| {name('random', 0)} | pending |" in interim
+    assert "**Interim: 3 of 7 runs finished, 2 still to run.**" in interim
 
     # The same command continues: finished runs are skipped, the failed one is tried again.
     executor = LocalExecutor(2)
@@ -68,6 +70,7 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
     assert sweep.extra["trials"] == 2 and "selection_return_mean" in sweep.extra
 
     summary = open(write_report(str(out)).path).read()
+    assert "Interim" not in summary  # ended, with a failure and a skip: nothing left to run
     for figure in ("fig3.png", "designs.png", "learning_curves.png"):
         assert os.path.getsize(out / figure) > 1000 and f"]({figure})" in summary
     assert f"| {name('codesign', 1)} | failed: RuntimeError: simulated crash" in summary
