@@ -208,11 +208,7 @@ def run_study(
         raise RunDirError(
             f"{out} exists and is not a study directory (no {STUDY}); choose another --out"
         )
-    if saved is not None and saved.get("spec") != spec.to_dict():
-        old = saved.get("spec") or {}
-        changed = sorted(
-            k for k in set(old) | set(spec.to_dict()) if old.get(k) != spec.to_dict().get(k)
-        )
+    if saved is not None and (changed := _spec_changes(saved, spec)):
         raise RunDirError(
             f"{out} holds a different study (the specs differ in {changed}); choose another "
             f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
@@ -293,6 +289,13 @@ def run_study(
     return state
 
 
+def _spec_changes(state: dict[str, Any], spec: StudySpec) -> list[str]:
+    """The keys in which the spec a ``study.json`` holds differs from ``spec`` (none: the same
+    study)."""
+    old, new = state.get("spec") or {}, spec.to_dict()
+    return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+
+
 def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[PlannedRun]:
     """The runs of ``runs`` that the exported study ``source`` holds finished and ``out`` does
     not: checked whole before anything is copied."""
@@ -302,12 +305,7 @@ def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[Pl
             f"--restore {source} is not an exported study (no {STUDY}); give the folder that "
             "`baselines study report DIR --export FOLDER` wrote"
         )
-    state = exported.state() or {}
-    if state.get("spec") != spec.to_dict():
-        old = state.get("spec") or {}
-        changed = sorted(
-            k for k in set(old) | set(spec.to_dict()) if old.get(k) != spec.to_dict().get(k)
-        )
+    if changed := _spec_changes(exported.state() or {}, spec):
         raise RunDirError(
             f"--restore {source} is an export of a different study (the specs differ in "
             f"{changed}); restore it with its own spec ({exported.file(STUDY_SPEC)})"
