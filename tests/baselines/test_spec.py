@@ -157,6 +157,13 @@ def test_a_spec_s_order_and_hypotheses_are_kept_and_order_the_runs():
     ]
 
 
+def test_a_spec_s_list_fields_are_lists_not_numbers():
+    # net_arch (tuple[int, ...]) and adam_betas (tuple[float, float]) were once read as a number
+    spec = parse_spec(GOOD.replace("n_envs = 2", "net_arch = [64, 64]\nadam_betas = [0.95, 0.999]"))
+    overrides = spec.methods["codesign"]["overrides"]
+    assert overrides["net_arch"] == [64, 64] and overrides["adam_betas"] == [0.95, 0.999]
+
+
 def test_a_spec_names_another_learner_with_its_keywords_as_a_table():
     # algo_kwargs is a TOML table (not a string), checked as keywords of the learner the same
     # table names, wherever algo comes in it, and at the method's level on top of the spec's.
