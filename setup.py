@@ -39,14 +39,18 @@ setup(
         # SBX: SB3's off-policy algorithms in JAX (algo sbx_sac, sbx_tqc, sbx_crossq). It pins
         # jax below 0.12 (jax 0.10 on Python 3.11).
         "sbx": ["sbx-rl>=0.28"],
-        # The tests run a real local Ray instance and the SBX learners, so the test extra
-        # includes both; pytest-xdist runs them on every core.
+        # MuJoCo Warp: the batched vector envs' engine="warp" (every body on a GPU, or on
+        # Warp's CPU device for tests).
+        "warp": ["mujoco-warp>=4.0"],
+        # The tests run a real local Ray instance, the SBX learners and the Warp engine (on the
+        # CPU device), so the test extra includes all three; pytest-xdist runs them on every core.
         "dev": [
             "pytest>=8",
             "pytest-xdist>=3.5",
             "nbmake>=1.5",
             "ray[default]>=2.9",
             "sbx-rl>=0.28",
+            "mujoco-warp>=4.0",
             "ruff>=0.6",
         ],
     },

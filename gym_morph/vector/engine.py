@@ -34,6 +34,10 @@ from gym_morph.envs.base import BatchStep, MorphMujocoEnv
 from gym_morph.registration import ENV_IDS
 from gym_morph.vector.batched_physics import _STATE_FIELDS, _BatchedPhysics
 from gym_morph.vector.threaded_physics import _ThreadedPhysics
+from gym_morph.vector.warp_physics import _WarpPhysics, resolve_device
+
+#: The physics engines of the batched vector envs.
+ENGINES = ("mujoco", "warp")
 
 
 def default_threads(n_envs: int) -> int:
@@ -91,6 +95,10 @@ class _Batch:
         n_threads: Threads that step the physics; None: :func:`default_threads`.
         max_episode_steps: Truncation; None: the registration's.
         env_kwargs: Arguments of every env (``gym.make``'s).
+        engine: ``"mujoco"`` (MuJoCo on the CPU, exact) or ``"warp"`` (MuJoCo Warp, every
+            world in one call, float32; :mod:`gym_morph.vector.warp_physics`).
+        device: Warp's device for ``engine="warp"`` (None: a GPU where there is one, else the
+            CPU); must be None for ``engine="mujoco"``.
     """
 
     def __init__(
@@ -100,7 +108,17 @@ class _Batch:
         n_threads: int | None,
         max_episode_steps: int | None,
         env_kwargs: dict[str, Any],
+        engine: str = "mujoco",
+        device: str | None = None,
     ) -> None:
+        if engine not in ENGINES:
+            choices = ", ".join(map(repr, ENGINES))
+            raise ValueError(f"engine={engine!r} is not an engine; choose one of: {choices}")
+        if engine == "mujoco" and device is not None:
+            raise ValueError(
+                f"device={device!r} is for engine='warp'; the mujoco engine runs on the CPU"
+            )
+        warp_device = resolve_device(device) if engine == "warp" else None
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} must be a positive integer")
         if n_threads is None:
@@ -125,10 +143,14 @@ class _Batch:
         # The batch when the robot's step reads only state-row fields (the Hopper and the
         # Walker); threads over the envs' own MjData otherwise (the Ant reads cfrc_ext, which
         # only mj_rnePostConstraint computes, and xpos).
-        engine = (
-            _BatchedPhysics if set(self.step_twin.fields) <= _STATE_FIELDS else _ThreadedPhysics
-        )
-        self.physics = engine(self.envs, self.step_twin.fields, min(int(n_threads), self.n))
+        threads = min(int(n_threads), self.n)
+        self.engine = engine
+        if engine == "warp":
+            self.physics = _WarpPhysics(self.envs, self.step_twin.fields, threads, warp_device)
+        elif set(self.step_twin.fields) <= _STATE_FIELDS:
+            self.physics = _BatchedPhysics(self.envs, self.step_twin.fields, threads)
+        else:
+            self.physics = _ThreadedPhysics(self.envs, self.step_twin.fields, threads)
         self.elapsed = np.zeros(self.n, np.int64)
         self.render_mode = self.envs[0].render_mode
         self.closed = False

@@ -37,6 +37,9 @@ class MorphVectorEnv(VectorEnv):
         max_episode_steps: Truncation; None: the registration's (1000).
         autoreset_mode: ``NEXT_STEP``, ``SAME_STEP`` or ``DISABLED`` (an ``AutoresetMode`` or its
             value).
+        engine: ``"mujoco"`` (the default, exact) or ``"warp"`` (MuJoCo Warp, float32; as
+            :class:`~gym_morph.vector.sb3.MorphVecEnv`'s).
+        device: Warp's device for ``engine="warp"``; None: a GPU where there is one.
         **env_kwargs: Arguments of every env, as ``gym.make`` takes them.
     """
 
@@ -47,10 +50,14 @@ class MorphVectorEnv(VectorEnv):
         n_threads: int | None = None,
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        engine: str = "mujoco",
+        device: str | None = None,
         **env_kwargs: Any,
     ) -> None:
         self.autoreset_mode = AutoresetMode(autoreset_mode)
-        self._batch = _Batch(env_id, num_envs, n_threads, max_episode_steps, env_kwargs)
+        self._batch = _Batch(
+            env_id, num_envs, n_threads, max_episode_steps, env_kwargs, engine, device
+        )
         first = self._batch.envs[0]
         self.num_envs = self._batch.n
         self.metadata = {**first.metadata, "autoreset_mode": self.autoreset_mode}
