@@ -219,10 +219,10 @@ def bench_engines(robot: str, n_envs: int, threads: int, steps: int, repeats: in
 
 
 # ----------------------------------------------------------------------------------- training
-def codesign_model(env_id: str, venv: VecEnv, preset, total: int, seed: int):
+def codesign_model(env_id: str, venv: VecEnv, preset, total: int, seed: int, device: str = "cpu"):
     space = check_design_env(env_id)
     venv.seed(seed)
-    model = build_model(venv, preset, space.dim, seed)
+    model = build_model(venv, preset, space.dim, seed, device=device)
     callback = CoDesignCallback(
         DesignDistribution(space.dim, preset.n_components, rng=np.random.default_rng(seed)),
         space,

@@ -205,7 +205,8 @@ def _parser() -> argparse.ArgumentParser:
         choices=[AUTO_VEC, *sorted(VECS)],
         default=DEFAULT_VEC,
         help="vector env: batch (the Morph envs stepped as one batch), dummy, subproc, or auto "
-        "(batch where it can run the env, else dummy); the run is the same with each",
+        "(batch where it can run the env, else dummy), the same run with each; or warp (batch on "
+        'MuJoCo Warp, float32, on a GPU where there is one: pip install "gym-morph[warp]")',
     )
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument(

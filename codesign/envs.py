@@ -95,10 +95,12 @@ def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int, **env_kwarg
 #: The vector envs a run can train on, by name: ``batch`` steps all bodies in one call
 #: (:class:`gym_morph.vector.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
 #: ``dummy`` and ``subproc`` are SB3's DummyVecEnv and SubprocVecEnv over Monitor-wrapped envs,
-#: for any env with the design API. Each builds ``n_envs`` envs of an id, made with the env
+#: for any env with the design API; ``warp`` is ``batch`` on MuJoCo Warp's engine (float32, every
+#: body in one call on a GPU where there is one; ``pip install "gym-morph[warp]"``). Each builds ``n_envs`` envs of an id, made with the env
 #: keywords: ``f(env_id, n_envs, **env_kwargs)``.
 VECS: dict[str, Callable[..., VecEnv]] = {
     "batch": MorphVecEnv,
+    "warp": partial(MorphVecEnv, engine="warp"),
     "dummy": partial(_wrappers_vec, DummyVecEnv),
     "subproc": partial(_wrappers_vec, SubprocVecEnv),
 }

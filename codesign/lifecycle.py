@@ -493,12 +493,14 @@ def build_model(
     design_dim: int,
     seed: int,
     total_timesteps: int | None = None,
+    device: str = "cpu",
 ) -> BaseAlgorithm:
     """The preset's learner (``settings.algo``) on ``venv`` wrapped in design-aware normalization.
 
     The one place where the learner, its policy and the observation scaling are set up: the
     co-design runner, the baselines' fixed-design trainer and the benchmarks build their models
-    here. ``total_timesteps`` caps an off-policy learner's replay buffer at the budget.
+    here. ``total_timesteps`` caps an off-policy learner's replay buffer at the budget;
+    ``device`` is torch's (the CPU: the networks are small; a GPU pays for thousands of envs).
     """
     kwargs = settings.learner_kwargs(venv.action_space, total_timesteps)
     venv = DesignVecNormalize(
@@ -510,4 +512,4 @@ def build_model(
         gamma=kwargs.get("gamma", 0.99),
     )
     learner = settings.learner
-    return learner.load()(learner.policy, venv, seed=seed, device="cpu", verbose=0, **kwargs)
+    return learner.load()(learner.policy, venv, seed=seed, device=device, verbose=0, **kwargs)

@@ -52,7 +52,8 @@ def train(
             :class:`gym_morph.vector.sb3.MorphVecEnv`), ``"dummy"``, ``"subproc"``, or
             ``"auto"``: ``batch`` where it can run the env, else ``dummy`` (see
             :func:`codesign.envs.resolve_vec`; ``config.json`` records the one used). All give
-            the same run, at different speeds.
+            the same run, at different speeds; ``"warp"`` (``batch`` on MuJoCo Warp, float32)
+            gives a run of the same method whose physics agrees to float32's precision.
         resume: Continue the run in ``out`` from its checkpoint, to the same total budget; its
             settings come from its ``config.json``.
         checkpoint_every: Steps between checkpoints (default: a tenth of the budget).

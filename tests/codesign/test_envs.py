@@ -14,6 +14,7 @@ from codesign.envs import DEFAULT_VEC, VECS, check_design_env, make_vec_env, res
 from codesign.reevaluation import evaluate
 from codesign.rundir import RunDir
 from gym_morph.vector.sb3 import MorphVecEnv
+from gym_morph.vector.warp_physics import warp_available
 from tests.codesign import toy
 from tests.codesign.conftest import LEGACY
 from tests.codesign.toy import ENV_ID, TOY
@@ -122,3 +123,11 @@ def test_directories_of_older_versions_mean_no_env_kwargs(tmp_path):
     shutil.copytree(LEGACY, copy)
     assert RunDir(copy / "codesign_run").env_kwargs() == {}
     assert check_design_env("MorphHopper-v0", {"healthy_reward": 0.5}).dim == 8
+
+
+@pytest.mark.skipif(not warp_available(), reason='needs pip install "gym-morph[warp]"')
+def test_warp_is_the_batch_on_mujoco_warp():
+    venv = make_vec_env("MorphHopper-v0", 2, vec="warp", seed=0)
+    assert isinstance(venv, MorphVecEnv) and venv._batch.engine == "warp"
+    assert venv.reset().shape == (2, venv.observation_space.shape[0])
+    venv.close()
