@@ -15,8 +15,9 @@ LINTED := gym_morph codesign baselines benchmarks tests setup.py
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 DEMO_ARGS ?= --preset small --timesteps 400000 --seed 0 --eval-episodes 20 \
 	--stochastic-eval-episodes 10
-# `make test`: every test, on one worker per core (pytest-xdist), the slowest ten named at the end.
-TEST_ARGS ?= -n auto --durations=10
+# `make test`: every test, on one worker per core (pytest-xdist), the slowest ten named at the end;
+# the tests of a group (xdist_group: the Warp engine's, which compile kernels) share a worker.
+TEST_ARGS ?= -n auto --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 

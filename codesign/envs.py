@@ -15,6 +15,7 @@ import gym_morph  # noqa: F401  (registers the Morph ids in every process that u
 from gym_morph import DesignSpace
 from gym_morph.vector import batchable
 from gym_morph.vector.sb3 import MorphVecEnv
+from gym_morph.vector.warp_physics import warp_available
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:
@@ -88,6 +89,16 @@ def check_design_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -
         env.close()
 
 
+def _warp_vec(env_id: str, n_envs: int, **env_kwargs: Any) -> VecEnv:
+    # A run's output is its progress bar: Warp's line per kernel module it loads is not shown
+    # (``warp.config.quiet``). MorphVecEnv itself leaves Warp's settings to the program.
+    if warp_available():
+        import warp
+
+        warp.config.quiet = True
+    return MorphVecEnv(env_id, n_envs, engine="warp", **env_kwargs)
+
+
 def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int, **env_kwargs: Any) -> VecEnv:
     return vec_class([partial(_monitored, env_id, **env_kwargs) for _ in range(n_envs)])
 
@@ -96,11 +107,11 @@ def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int, **env_kwarg
 #: (:class:`gym_morph.vector.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
 #: ``dummy`` and ``subproc`` are SB3's DummyVecEnv and SubprocVecEnv over Monitor-wrapped envs,
 #: for any env with the design API; ``warp`` is ``batch`` on MuJoCo Warp's engine (float32, every
-#: body in one call on a GPU where there is one; ``pip install "gym-morph[warp]"``). Each builds ``n_envs`` envs of an id, made with the env
-#: keywords: ``f(env_id, n_envs, **env_kwargs)``.
+#: body in one call on a GPU where there is one; ``pip install "gym-morph[warp]"``). Each builds
+#: ``n_envs`` envs of an id, made with the env keywords: ``f(env_id, n_envs, **env_kwargs)``.
 VECS: dict[str, Callable[..., VecEnv]] = {
     "batch": MorphVecEnv,
-    "warp": partial(MorphVecEnv, engine="warp"),
+    "warp": _warp_vec,
     "dummy": partial(_wrappers_vec, DummyVecEnv),
     "subproc": partial(_wrappers_vec, SubprocVecEnv),
 }

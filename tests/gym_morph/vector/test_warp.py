@@ -29,6 +29,10 @@ from gym_morph.vector.sb3 import MorphVecEnv
 from gym_morph.vector.vector_env import MorphVectorEnv
 from gym_morph.vector.warp_physics import DESIGN_FIELDS, NOT_IN_WARP, warp_available
 
+# One xdist worker runs them all (``make test`` distributes by group): each process compiles
+# Warp's kernels once, and two compiling the same ones at once would only double the cost.
+pytestmark = pytest.mark.xdist_group("warp")
+
 needs_warp = pytest.mark.skipif(
     not warp_available(), reason='MuJoCo Warp is not installed: pip install "gym-morph[warp]"'
 )
