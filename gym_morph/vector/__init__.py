@@ -1,8 +1,10 @@
 """Batched vector envs: every body of a batch stepped in one call, the env logic in numpy.
 
-One engine (:mod:`gym_morph.vector.engine`) with two physics back ends
+One engine (:mod:`gym_morph.vector.engine`) with three physics back ends
 (:mod:`~gym_morph.vector.batched_physics` on ``mujoco.batch``,
-:mod:`~gym_morph.vector.threaded_physics` on a thread pool) behind two front ends:
+:mod:`~gym_morph.vector.threaded_physics` on a thread pool, and for ``engine="warp"``
+:mod:`~gym_morph.vector.warp_physics` on MuJoCo Warp, float32, an optional extra) behind two
+front ends:
 
 - :class:`~gym_morph.vector.vector_env.MorphVectorEnv`, a Gymnasium ``VectorEnv``: each Morph
   id's ``vector_entry_point``, for ``gym.make_vec``;
@@ -12,7 +14,8 @@ One engine (:mod:`gym_morph.vector.engine`) with two physics back ends
 
 With the same seeds, designs and actions they give what ``DummyVecEnv([Monitor(gym.make(id)),
 ...])`` (or Gymnasium's ``SyncVectorEnv``) gives, bit for bit; ``tests/gym_morph/vector/``
-checks every id over thousands of steps with resets and a new design every episode.
+checks every id over thousands of steps with resets and a new design every episode. The warp
+engine agrees with them to float32's precision (``tests/gym_morph/vector/test_warp.py``).
 """
 
 from gym_morph.vector.engine import batchable, default_threads

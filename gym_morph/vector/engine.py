@@ -10,7 +10,9 @@ Both front ends (:class:`~gym_morph.vector.sb3.MorphVecEnv` and
   simulation's state (the Hopper and the Walker); for the Ant, whose step reads ``cfrc_ext``
   (computed by ``mj_rnePostConstraint``, which the batch does not run), ``mj_step`` and
   ``mj_rnePostConstraint`` on each env's own ``MjData`` on a pool of threads
-  (:mod:`gym_morph.vector.threaded_physics`);
+  (:mod:`gym_morph.vector.threaded_physics`); with ``engine="warp"``, every robot on MuJoCo
+  Warp, all the worlds in one call on a GPU or on Warp's CPU device
+  (:mod:`gym_morph.vector.warp_physics`);
 - the robot's step (observation, reward terms, health, termination, instability) for the whole
   batch in numpy, by the robot module's :class:`~gym_morph.envs.base.BatchStep`, the batched
   twin of the env's ``step``; truncation after the registration's episode length;

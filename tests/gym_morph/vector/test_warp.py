@@ -166,7 +166,7 @@ def _policy_returns(env_id, engine, n, steps, seed=0):
 
 @needs_warp
 @pytest.mark.heavy
-@pytest.mark.parametrize("env_id", ["MorphHopper-v0", "MorphWalker-Incline-v0", "MorphAnt-v0"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_episode_returns_of_a_fixed_policy_are_those_of_mujoco(env_id):
     # 64 envs: Warp's CPU device costs about as much per call for 64 worlds as for 8.
     n, steps = 64, 60
@@ -181,6 +181,22 @@ def test_episode_returns_of_a_fixed_policy_are_those_of_mujoco(env_id):
     first = [(ours[i][0], theirs[i][0]) for i in ours if i in theirs]
     gaps = np.abs(np.subtract(*zip(*first)))
     assert np.median(gaps) < 0.01 * np.std(b), (np.median(gaps), np.std(b))
+
+
+@needs_warp
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_returns_over_long_horizons_are_those_of_mujoco(env_id):
+    # 300 steps: long enough for float32 to have decorrelated the two engines' episodes (the
+    # test above compares episodes that end before it has), so this compares distributions.
+    # 30-50 s per id on Warp's CPU device, so it is left to ``pytest -m slow``.
+    ours = _policy_returns(env_id, "warp", 64, 300)
+    theirs = _policy_returns(env_id, "mujoco", 64, 300)
+    a = np.concatenate(list(ours.values()))
+    b = np.concatenate(list(theirs.values()))
+    assert min(a.size, b.size) >= 60, (a.size, b.size)
+    assert stats.ttest_ind(a, b, equal_var=False).pvalue > 0.01
+    assert stats.ks_2samp(a, b).pvalue > 0.01
 
 
 @needs_warp
