@@ -26,4 +26,4 @@ if [ ! -d /tmp/gpu-site/warp ]; then
 fi
 export PYTHONPATH=/tmp/gpu-site:$PWD PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
-python3 benchmarks/gpu_throughput.py "$@" 2>&1 | grep -v "^Module "
+python3 benchmarks/gpu_throughput.py "$@"

@@ -140,6 +140,7 @@ def main() -> None:
     args = parser.parse_args()
     import warp as wp
 
+    wp.config.log_level = wp.LOG_WARNING  # no line per kernel module loaded
     device = wp.get_preferred_device() if args.device is None else wp.get_device(args.device)
     print(
         f"gym-morph {gym_morph.__version__}, gymnasium {gym.__version__}, mujoco "

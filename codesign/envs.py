@@ -90,12 +90,14 @@ def check_design_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -
 
 
 def _warp_vec(env_id: str, n_envs: int, **env_kwargs: Any) -> VecEnv:
-    # A run's output is its progress bar: Warp's line per kernel module it loads is not shown
-    # (``warp.config.quiet``). MorphVecEnv itself leaves Warp's settings to the program.
+    # A run's output is its progress bar: Warp's banner (``quiet``) and its line per kernel
+    # module it loads (``log_level`` INFO) are not shown. MorphVecEnv itself leaves Warp's
+    # settings to the program.
     if warp_available():
         import warp
 
         warp.config.quiet = True
+        warp.config.log_level = warp.LOG_WARNING
     return MorphVecEnv(env_id, n_envs, engine="warp", **env_kwargs)
 
 

@@ -23,6 +23,10 @@ What differs from the ``mujoco`` engine:
 - The contact and constraint buffers have a fixed size per world (``mujoco_warp``'s defaults for
   the model); a step that overflows them raises, rather than dropping contacts silently.
 
+Runs are reproducible: the model's ``opt.deterministic`` is ``DeterminismType.ALL`` (contacts
+sorted, constraint rows and atomic sums in a fixed order), so the same seed gives the same run on
+a GPU as well.
+
 The state lives on the device; after every step its rows come back to the host (the robot's
 batched step is numpy), and the rows an env's reset or a hand-out wrote go to the device before
 the next one. On a CUDA device the physics steps of an env step run as one captured graph.
@@ -159,6 +163,9 @@ class _WarpPhysics:
         with wp.ScopedDevice(device):
             self._model = mjw.put_model(model, batch_sizes=dict.fromkeys(self._design_fields, n))
             self._data = mjw.make_data(model, nworld=n)
+        # The same seed gives the same run on a GPU too: contacts sorted, constraint rows in a
+        # canonical order, atomic sums in a fixed order (Warp's CPU device is serial anyway).
+        self._model.opt.deterministic = int(mjw.DeterminismType.ALL)
         # Host mirrors: the design fields in Warp's layout (float32), the state in float64.
         self._model_host = {
             name: np.zeros(self._host_shape(getattr(self._model, name)), np.float32)

@@ -5,10 +5,10 @@ drift apart, as two chaotic simulations do. The tolerances here are derived from
 picked: the reference for "as close as float32 allows" is MuJoCo itself with its state
 (``qpos``, ``qvel``, the solver's warm start) rounded to float32 after every physics step. Over
 50 env steps of 8 different bodies with random actions, Warp's largest distance from MuJoCo so
-far is at most 33 times that reference's for every id (measured when this engine was written;
-Warp also rounds every intermediate and stops its solver at float32's tolerance), so the tests
-allow 100 times it. Episode returns of a fixed policy are compared as distributions (Welch's t
-and Kolmogorov-Smirnov at alpha 0.01) and episode by episode.
+far is at most 23 times that reference's for every id (``benchmarks/warp_agreement.py``, which
+shares :func:`_distances`; Warp also rounds every intermediate and stops its solver at float32's
+tolerance), so the tests allow 100 times it. Episode returns of a fixed policy are compared as
+distributions (Welch's t and Kolmogorov-Smirnov at alpha 0.01) and episode by episode.
 
 The tests skip where MuJoCo Warp is not installed (``pip install "gym-morph[warp]"``); the dev
 extra installs it, so CI runs them. The first use of each robot compiles Warp's kernels (about
@@ -197,6 +197,22 @@ def test_returns_over_long_horizons_are_those_of_mujoco(env_id):
     assert min(a.size, b.size) >= 60, (a.size, b.size)
     assert stats.ttest_ind(a, b, equal_var=False).pvalue > 0.01
     assert stats.ks_2samp(a, b).pvalue > 0.01
+
+
+@needs_warp
+def test_the_same_seed_gives_the_same_run():
+    runs = []
+    for _ in range(2):
+        venv = MorphVecEnv("MorphWalker-v0", 4, seed=5, engine="warp", device="cpu")
+        space = venv.get_attr("design_space")[0]
+        venv.env_method("set_design_sampler", UniformDesignSampler(space))
+        rng = np.random.default_rng(5)
+        steps = [venv.reset()]
+        for _ in range(8):
+            steps.append(venv.step(rng.uniform(-1, 1, (4, 6)))[0])
+        runs.append(np.stack(steps))
+        venv.close()
+    np.testing.assert_array_equal(*runs)
 
 
 @needs_warp
