@@ -73,10 +73,7 @@ def _physics_rate(venv: MorphVecEnv, steps: int) -> float:
         wp.synchronize()
         t = time.perf_counter()
         for _ in range(steps):
-            if physics._graph is not None:
-                wp.capture_launch(physics._graph)
-            else:
-                physics._physics()
+            physics.launch()
         wp.synchronize()
         elapsed = time.perf_counter() - t
     return steps * physics._frame_skip * venv.num_envs / elapsed

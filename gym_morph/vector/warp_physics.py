@@ -43,7 +43,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from gym_morph.envs.base import MorphMujocoEnv
+from gym_morph.envs.base import INSTABILITY_WARNINGS, MorphMujocoEnv
 
 #: How to install the back end.
 INSTALL = 'pip install "gym-morph[warp]"'
@@ -185,6 +185,12 @@ class _WarpPhysics:
         self._model_dirty = True
         self._graph = None
         self._stepped = False
+        # Warp's overflow bits, read after every step: a bad qacc, and the buffers running full.
+        types = mjw.OverflowType
+        self._badqacc = int(types.BADQACC)
+        self._full = int(
+            types.NEFC | types.NJMAX_NNZ | types.BROADPHASE | types.NARROWPHASE | types.CCD
+        )
         for i in range(n):
             self.gather(i)
 
@@ -246,6 +252,23 @@ class _WarpPhysics:
         if self._post_constraint:
             mjw.rne_postconstraint(self._model, self._data)
 
+    def launch(self) -> None:
+        """One env step's physics of every world, on the device, without host copies: the
+        captured graph on a CUDA device (captured at the second call, once the first has
+        compiled the kernels), the calls themselves elsewhere. Asynchronous on a GPU."""
+        wp = self._wp
+        with wp.ScopedDevice(self.device):
+            if self._graph is not None:
+                wp.capture_launch(self._graph)
+            elif self._stepped and self.device.is_cuda:
+                with wp.ScopedCapture() as capture:
+                    self._physics()
+                self._graph = capture.graph
+                wp.capture_launch(self._graph)
+            else:
+                self._physics()
+        self._stepped = True
+
     def step(self, actions: NDArray, ids: Sequence[int] | None = None) -> None:
         """Step envs ``ids`` (all by default) by one env step each, with ``actions[i]``.
 
@@ -264,21 +287,11 @@ class _WarpPhysics:
             self._upload()
             self._data.ctrl.assign(self._ctrl.astype(np.float32))
             self._data.overflow.zero_()
-            if self._graph is not None:
-                wp.capture_launch(self._graph)
-            elif self._stepped and self.device.is_cuda:
-                # Kernels are compiled (the first step did it): capture the env step once.
-                with wp.ScopedCapture() as capture:
-                    self._physics()
-                self._graph = capture.graph
-                wp.capture_launch(self._graph)
-            else:
-                self._physics()
-            self._stepped = True
+            self.launch()
             overflow = self._data.overflow.numpy()
             self._download()
         self._check_capacity(overflow)
-        bad = ((overflow & int(self._mjw.OverflowType.BADQACC)) != 0) | ~(
+        bad = ((overflow & self._badqacc) != 0) | ~(
             np.isfinite(self._state["qpos"]).all(axis=1) & np.isfinite(self._state["qvel"]).all(1)
         )
         if keep is None:
@@ -291,11 +304,10 @@ class _WarpPhysics:
             self._restore_rows(*keep)
 
     def _check_capacity(self, overflow: NDArray) -> None:
-        types = self._mjw.OverflowType
-        full = types.NEFC | types.NJMAX_NNZ | types.BROADPHASE | types.NARROWPHASE | types.CCD
-        worlds = np.flatnonzero(overflow & int(full))
+        worlds = np.flatnonzero(overflow & self._full)
         if worlds.size:
-            flags = [f.name for f in types if f.value & int(full) & int(overflow[worlds[0]])]
+            types = self._mjw.OverflowType
+            flags = [f.name for f in types if f.value & self._full & int(overflow[worlds[0]])]
             raise RuntimeError(
                 f"MuJoCo Warp's contact or constraint buffers overflowed in {worlds.size} "
                 f"world(s) (env {int(worlds[0])}: {', '.join(flags)}); the batch's state is no "
@@ -311,7 +323,7 @@ class _WarpPhysics:
         mujoco.mj_rnePostConstraint(env.model, env.data)
         counts = self.arrays["warnings"][i].copy()
         self.gather(i)
-        counts[_BADQACC - int(mujoco.mjtWarning.mjWARN_BADQPOS)] += 1
+        counts[_BADQACC - INSTABILITY_WARNINGS.start] += 1
         self.arrays["warnings"][i] = counts
 
     def _copy_rows(self, rows: NDArray[np.bool_]) -> tuple[NDArray, dict[str, NDArray]]:
