@@ -4,7 +4,10 @@
 - :func:`plot_designs`: the final designs across seeds per parameter, normalized, against the
   default design (the design trends of the paper's discussion);
 - :func:`plot_learning_curves`: training curves, mean and band over seeds, per method
-  (:func:`learning_curve` reads one run's).
+  (:func:`learning_curve` reads one run's);
+- :func:`plot_design_trends`: the design distribution over training, per parameter, each seed's
+  and the mean over seeds, per method (the design trends of the paper's Fig. 4, across seeds;
+  :func:`design_trend` reads one run's).
 
 Every picture takes results or run directories (read through
 :func:`~baselines.sweepdir.open_run`); methods are drawn in the order of
@@ -213,4 +216,138 @@ def plot_learning_curves(
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120)
+    return fig
+
+
+#: Points of the common step grid design trends are averaged on.
+TREND_POINTS = 400
+
+
+def design_trend(run_dir: str, space: DesignSpace) -> dict[str, np.ndarray] | None:
+    """A co-design run's design distribution over training, normalized to ``space``'s bounds
+    (``u = -1`` the lower bound, ``+1`` the upper), or None for a run without one.
+
+    Returns:
+        ``steps`` (T,), and ``mean`` and ``std`` (T, dim): the mixture's marginal mean and
+        standard deviation of every parameter after each record of the run's history (read
+        through :meth:`~codesign.rundir.RunDir.design_trend`, an exported run's from its
+        ``design_trend.csv``); ``events`` (T,), the records' events.
+
+    Raises:
+        ValueError: If the run's parameters are not ``space``'s.
+    """
+    rows = open_run(run_dir).design_trend()
+    if not rows:
+        return None
+    missing = [n for n in space.names if f"{n}_mean" not in rows[0]]
+    if missing:
+        raise ValueError(
+            f"the design trend of {run_dir} has no parameter(s) {missing}: is it a run of an "
+            f"env with the parameters {list(space.names)}?"
+        )
+    mean = np.array([[r[f"{n}_mean"] for n in space.names] for r in rows], dtype=float)
+    std = np.array([[r[f"{n}_std"] for n in space.names] for r in rows], dtype=float)
+    half = 0.5 * (np.asarray(space.high) - np.asarray(space.low))
+    return {
+        "steps": np.array([r["timesteps"] for r in rows], dtype=float),
+        "events": np.array([r["event"] for r in rows]),
+        "mean": space.normalize(mean),
+        "std": std / half,
+    }
+
+
+def _held(grid: np.ndarray, steps: np.ndarray, values: np.ndarray) -> np.ndarray:
+    # The distribution holds between records: the value of the last record at or before each
+    # point of the grid.
+    index = np.clip(np.searchsorted(steps, grid, side="right") - 1, 0, len(steps) - 1)
+    return values[index]
+
+
+def plot_design_trends(
+    trends: Mapping[tuple[str, str], Sequence[dict[str, np.ndarray]]],
+    spaces: Mapping[str, DesignSpace],
+    path: str | None = None,
+):
+    """The design distribution over training: one row of panels per env, one panel per design
+    parameter, normalized to the bounds.
+
+    For every method a thin line per seed (the mixture's mean), a bold line for the mean over
+    seeds, and a band of +- the mixture's own standard deviation (the mean over seeds) around
+    it: how far the designs travel, whether the seeds agree, and how wide the distribution
+    still is. A dashed line marks the default design; the vertical dotted lines, the median step
+    of each pruning and of the start of fine-tuning (the design is fixed at the mode after it).
+
+    Args:
+        trends: ``{(env_id, method): [trend, ...]}``, one :func:`design_trend` per seed.
+        path: Where to save the PNG.
+    """
+    plt = _pyplot()
+    envs = sorted({env for env, _ in trends if trends[(env, _)]})
+    if not envs:
+        raise ValueError("no design trends to draw")
+    cols = min(4, max(spaces[e].dim for e in envs))
+    rows_of = {e: -(-spaces[e].dim // cols) for e in envs}
+    n_rows = sum(rows_of.values())
+    fig, axes = plt.subplots(
+        n_rows, cols, figsize=(3.3 * cols, 2.3 * n_rows + 0.6), squeeze=False, sharex=False
+    )
+    row = 0
+    for env in envs:
+        space = spaces[env]
+        methods = sorted((m for e, m in trends if e == env and trends[(e, m)]), key=method_key)
+        end = min(float(t["steps"][-1]) for m in methods for t in trends[(env, m)])
+        grid = np.linspace(0.0, end, TREND_POINTS)
+        marks: dict[str, list[float]] = defaultdict(list)
+        for m in methods:
+            for t in trends[(env, m)]:
+                for event in ("prune", "finetune"):
+                    hits = t["steps"][t["events"] == event]
+                    for k, step in enumerate(hits):
+                        marks[f"{event}{k}"].append(float(step))
+        panels = axes[row : row + rows_of[env]].ravel()
+        for i, ax in enumerate(panels):
+            if i >= space.dim:
+                ax.set_visible(False)
+                continue
+            for m in methods:
+                color = _color(m)
+                seeds = trends[(env, m)]
+                means = np.stack([_held(grid, t["steps"], t["mean"][:, i]) for t in seeds])
+                widths = np.stack([_held(grid, t["steps"], t["std"][:, i]) for t in seeds])
+                for t in seeds:
+                    ax.plot(t["steps"], t["mean"][:, i], color=color, lw=0.6, alpha=0.35,
+                            drawstyle="steps-post")  # fmt: skip
+                centre, width = means.mean(axis=0), widths.mean(axis=0)
+                ax.plot(grid, centre, color=color, lw=1.8,
+                        label=f"{m} ({_seeds(len(seeds))})" if i == 0 else None)  # fmt: skip
+                ax.fill_between(grid, centre - width, centre + width, color=color, alpha=0.1)
+            ax.axhline(float(space.normalize(space.default)[i]), color="k", ls="--", lw=0.8,
+                       label="default design" if i == 0 else None)  # fmt: skip
+            for key, steps in marks.items():
+                if steps and np.median(steps) <= end:
+                    style = "--" if key.startswith("finetune") else ":"
+                    ax.axvline(float(np.median(steps)), color="0.45", ls=style, lw=0.7)
+            ax.set_ylim(-1.15, 1.15)
+            ax.set_xlim(0.0, end)
+            ax.set_title(f"{env}: {space.names[i]}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.xaxis.get_offset_text().set_fontsize(7)
+            ax.grid(alpha=0.3)
+            if i % cols == 0:
+                ax.set_ylabel("normalized value", fontsize=7)
+            if i == 0:
+                ax.legend(fontsize=6, loc="lower left")
+        row += rows_of[env]
+    for ax in axes[-1]:
+        ax.set_xlabel("training steps", fontsize=7)
+    fig.suptitle(
+        "The design distribution over training (normalized: -1 lower bound, +1 upper). Thin: each"
+        " seed's mixture mean; bold: the mean over seeds, band +- the mixture's std.\nDotted: "
+        "the median step of each pruning; dashed (grey): fine-tuning starts, the design is fixed "
+        "at the mode.",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=100)
     return fig

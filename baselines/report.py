@@ -33,13 +33,21 @@ from baselines.compare import (
     tests_note,
 )
 from baselines.compare import statistics as compare_statistics
-from baselines.plots import learning_curve, plot, plot_designs, plot_learning_curves
+from baselines.plots import (
+    design_trend,
+    learning_curve,
+    plot,
+    plot_design_trends,
+    plot_designs,
+    plot_learning_curves,
+)
 from baselines.spec import CODESIGN_METHODS, METHODS, StudySpec
 from baselines.study import PlannedRun, plan
 from baselines.studydir import (
     FIG_CURVES,
     FIG_DESIGNS,
     FIG_RETURNS,
+    FIG_TRENDS,
     STUDY,
     STUDY_SPEC,
     SUMMARY,
@@ -50,7 +58,13 @@ from baselines.sweepdir import open_run
 from codesign.envs import check_design_env
 from codesign.presets import DESIGN_FIELDS, PRESETS
 from codesign.record import RunResult
-from codesign.rundir import CURVE, FINAL, RunDirError
+from codesign.rundir import CURVE, DESIGN_TREND, FINAL, RunDirError
+
+#: The methods whose final designs the report draws (``default``'s is the default body,
+#: ``retrain``'s and ``frozen``'s are another run's or the initial mixture's mode).
+DESIGN_METHODS = ("codesign", "null", "random", "bayesopt")
+#: The methods whose design distribution moves during training: the report draws its trend.
+TREND_METHODS = ("codesign", "null")
 
 #: What each method is, for the report.
 METHOD_TEXT = {
@@ -455,6 +469,9 @@ def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list
         FIG_DESIGNS: "Final designs across seeds per parameter, normalized to the bounds",
         FIG_CURVES: "Learning curves (training episodes), mean and band over seeds; a search's "
         "curve is that of its best trial",
+        FIG_TRENDS: "The design distribution over training, per parameter: each seed's mixture "
+        "mean, the mean over seeds and the mixture's width (co-design and its null control; "
+        "`frozen` keeps its initial mixture)",
     }
     lines += [f"![{captions[f]}]({f})\n\n{captions[f]}.\n" for f in figures]
     lines += [
@@ -512,8 +529,8 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
     spaces = {
         env: check_design_env(env, results.spec.env_kwargs.get(env)) for env in results.spec.envs
     }
-    if any(r.method in ("codesign", "random", "bayesopt") for r in finished):
-        plot_designs(finished, spaces, study.figure(FIG_DESIGNS))
+    if any(r.method in DESIGN_METHODS for r in finished):
+        plot_designs(finished, spaces, study.figure(FIG_DESIGNS), methods=DESIGN_METHODS)
         figures.append(FIG_DESIGNS)
     curves: dict[tuple[str, str], list] = {}
     for r in results.runs:
@@ -527,6 +544,17 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
         figures.append(FIG_CURVES)
     elif os.path.exists(study.figure(FIG_CURVES)):
         figures.append(FIG_CURVES)
+    trends: dict[tuple[str, str], list] = {}
+    for r in results.runs:
+        if r.name in results.results and r.method in TREND_METHODS:
+            trend = design_trend(r.out, spaces[r.env_id])
+            if trend is not None and len(trend["steps"]) >= 2:
+                trends.setdefault((r.env_id, r.method), []).append(trend)
+    if trends:
+        plot_design_trends(trends, spaces, study.figure(FIG_TRENDS))
+        figures.append(FIG_TRENDS)
+    elif os.path.exists(study.figure(FIG_TRENDS)):
+        figures.append(FIG_TRENDS)
     import matplotlib.pyplot as plt
 
     plt.close("all")
@@ -538,8 +566,9 @@ def export(out: str, dest: str) -> list[str]:
     """Copy what a study keeps in version control: the spec, ``study.json``, the report, and
     each run's record files (config.json, final.json, a sweep's sweep.json, trials.csv, ...)
     and its thinned learning curve (``curve.csv``, at most 200 rows: the mean training return
-    and episode length against steps); no policies, checkpoints, TensorBoard files or progress
-    logs.
+    and episode length against steps); of a finished co-design run, its design distribution
+    over training (``design_trend.csv``: see :meth:`~codesign.rundir.RunDir.design_trend`); no
+    policies, checkpoints, TensorBoard files, episode or progress logs.
 
     Returns:
         The files written, relative to ``dest``.
@@ -558,7 +587,9 @@ def export(out: str, dest: str) -> list[str]:
             f"(`baselines study report {out}` says how)"
         )
     names = [STUDY_SPEC, STUDY, SUMMARY] + [
-        f for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES) if os.path.exists(study.figure(f))
+        f
+        for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES, FIG_TRENDS)
+        if os.path.exists(study.figure(f))
     ]
     curves = []
     for r in results.runs:
@@ -568,6 +599,12 @@ def export(out: str, dest: str) -> list[str]:
             os.makedirs(os.path.join(dest, r.name), exist_ok=True)
             if run.write_curve(os.path.join(dest, r.name, CURVE)):
                 curves.append(os.path.join(r.name, CURVE))
+            # A finished co-design run's distribution over training (an unfinished one's
+            # history would be cut short, and is left for its run to finish).
+            if r.name in results.results and run.write_design_trend(
+                os.path.join(dest, r.name, DESIGN_TREND)
+            ):
+                curves.append(os.path.join(r.name, DESIGN_TREND))
     root = os.path.abspath(out)
     for name in names:
         target = os.path.join(dest, name)

@@ -26,10 +26,11 @@ STUDY_SPEC = "spec.toml"
 STUDY_LOCK = "study.lock"
 SUMMARY = "summary.md"
 #: The report's figures: each seed's final return per method (the paper's Fig. 3), the final
-#: designs across seeds, the learning curves.
+#: designs across seeds, the learning curves, the design distributions over training.
 FIG_RETURNS = "fig3.png"
 FIG_DESIGNS = "designs.png"
 FIG_CURVES = "learning_curves.png"
+FIG_TRENDS = "design_trends.png"
 
 
 def run_name(env_id: str, method: str, seed: int) -> str:

@@ -243,6 +243,39 @@ class DesignDistribution:
             raise ValueError(f"component {component} is not an alive component")
 
 
+def mixture_marginals(
+    alive: ArrayLike, means: ArrayLike, stds: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The mean and standard deviation of every coordinate's marginal of a mixture with uniform
+    weights over its alive components (the distribution before designs are clipped to the bounds).
+
+    Args:
+        alive: (K,) which components are alive.
+        means: (K, dim) the components' means.
+        stds: (K, dim) their standard deviations (in the same units as ``means``).
+
+    Returns:
+        ``(mean, std)``, each (dim,): the mixture's mean, and the square root of its variance
+        (the mean of the components' variances plus the variance of their means).
+
+    Raises:
+        ValueError: If no component is alive or the shapes disagree.
+    """
+    alive = np.asarray(alive, dtype=bool)
+    means, stds = np.asarray(means, dtype=np.float64), np.asarray(stds, dtype=np.float64)
+    if means.ndim != 2 or means.shape != stds.shape or alive.shape != (means.shape[0],):
+        raise ValueError(
+            f"need alive (K,), means and stds (K, dim); got {alive.shape}, {means.shape}, "
+            f"{stds.shape}"
+        )
+    if not alive.any():
+        raise ValueError("no component is alive: a mixture needs at least one")
+    m, s = means[alive], stds[alive]
+    mean = m.mean(axis=0)
+    variance = (s * s + m * m).mean(axis=0) - mean * mean
+    return mean, np.sqrt(np.maximum(variance, 0.0))
+
+
 @dataclass(frozen=True)
 class AdamConfig:
     """Adam for the design distribution (the reference's values).

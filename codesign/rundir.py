@@ -6,6 +6,7 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
     progress.csv           SB3's log (rollout/, train/, design/ keys); progress.K.csv before resumes
     episodes.csv           every training episode: step, component, return, length, design
     design_history.jsonl   (co-design) the distribution after every update, pruning, phase change
+    design_trend.csv       (an exported co-design run) the history's marginals, in its place
     histograms.jsonl       (co-design) reward-histogram samples: designs and their returns
     checkpoint/            the latest checkpoint, replaced atomically (codesign.checkpoint)
     final.json             the result (codesign.record.RunResult): design, return, steps used
@@ -26,6 +27,7 @@ import json
 import os
 from typing import Any
 
+from codesign.distribution import mixture_marginals
 from codesign.record import RunResult
 
 CONFIG = "config.json"
@@ -37,6 +39,9 @@ CURVE = "curve.csv"
 CURVE_POINTS = 200
 EPISODES = "episodes.csv"
 DESIGN_HISTORY = "design_history.jsonl"
+#: A co-design run's design distribution over training, as an exported study keeps it
+#: (``design_history.jsonl`` is not kept): a row per record of the history.
+DESIGN_TREND = "design_trend.csv"
 HISTOGRAMS = "histograms.jsonl"
 CHECKPOINT = "checkpoint"
 MODEL = "model.zip"
@@ -312,6 +317,68 @@ class RunDir(Directory):
             writer = csv.DictWriter(f, fieldnames=["timesteps", "return", "length"])
             writer.writeheader()
             writer.writerows({k: repr(v) for k, v in r.items()} for r in rows)
+        return True
+
+    def design_trend(self) -> list[dict[str, Any]]:
+        """The design distribution over training, a row per record of ``design_history.jsonl``:
+        ``timesteps``, ``event`` (init, design, update, prune, finetune, ...), ``alive`` (the
+        number of alive components) and, for every design parameter ``NAME`` in physical units,
+        ``NAME_mean`` and ``NAME_std`` (the mixture's marginal over its alive components: see
+        :func:`~codesign.distribution.mixture_marginals`) and ``NAME_mode`` (the design the run
+        would fix now). Read from ``design_trend.csv`` where the history is gone (an exported
+        run); empty for a run with neither (not a co-design run).
+
+        Raises:
+            RunDirError: If the history is damaged, or the run has a history but no config.json
+                (which names the parameters).
+        """
+        if not self.has(DESIGN_HISTORY):
+            if not self.has(DESIGN_TREND):
+                return []
+            with open(self.file(DESIGN_TREND), newline="", encoding="utf-8") as f:
+                return [
+                    {k: v if k == "event" else float(v) for k, v in r.items()}
+                    for r in csv.DictReader(f)
+                ]
+        names = self.config()["design_space"]["names"]
+        rows: list[dict[str, Any]] = []
+        for record in self.records(DESIGN_HISTORY):
+            # A run resumed from a checkpoint records again what it recorded after that
+            # checkpoint: the later records replace the earlier ones (two events of one step,
+            # a pruning and the start of fine-tuning, are not a repeat).
+            while rows and (
+                rows[-1]["timesteps"] > record["timesteps"]
+                or (
+                    rows[-1]["timesteps"] == record["timesteps"]
+                    and rows[-1]["event"] == record["event"]
+                )
+            ):
+                rows.pop()
+            mean, std = mixture_marginals(record["alive"], record["means"], record["stds"])
+            row: dict[str, Any] = {
+                "timesteps": float(record["timesteps"]),
+                "event": record["event"],
+                "alive": float(sum(record["alive"])),
+            }
+            for i, name in enumerate(names):
+                row[f"{name}_mean"] = float(mean[i])
+                row[f"{name}_std"] = float(std[i])
+                row[f"{name}_mode"] = float(record["mode"][i])
+            rows.append(row)
+        return rows
+
+    def write_design_trend(self, path: str) -> bool:
+        """Write :meth:`design_trend` to ``path`` as CSV; False (nothing written) if there is
+        none."""
+        rows = self.design_trend()
+        if not rows:
+            return False
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(
+                {k: v if isinstance(v, str) else repr(v) for k, v in r.items()} for r in rows
+            )
         return True
 
     def progress(self) -> list[dict[str, str]]:

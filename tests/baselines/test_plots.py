@@ -27,3 +27,27 @@ def test_the_pictures_of_codesign_and_baseline_runs(baseline_runs, toy_codesign_
     assert len(figure.axes) == 1
     with pytest.raises(ValueError, match="no learning curves"):
         plot_learning_curves({})
+
+
+def test_the_design_trends_average_the_seeds_held_between_records():
+    import numpy as np
+
+    from baselines.plots import plot_design_trends
+    from tests.codesign.toy import SPACE
+
+    def trend(steps, u):
+        u = np.asarray(u, dtype=float)[:, None] * np.ones(SPACE.dim)
+        return {"steps": np.array(steps, float), "events": np.array(["update"] * len(steps)),
+                "mean": u, "std": np.full_like(u, 0.1)}  # fmt: skip
+
+    # Seed A moves to 0.4 at step 50, seed B to -0.2 at step 80; both end at 100.
+    seeds = [trend([0, 50, 100], [0.0, 0.4, 0.4]), trend([0, 80, 100], [0.0, -0.2, -0.2])]
+    figure = plot_design_trends({(TOY_ID, "codesign"): seeds}, {TOY_ID: SPACE})
+    bold = next(line for line in figure.axes[0].lines if line.get_label().startswith("codesign"))
+    x, y = bold.get_data()
+    assert x[0] == 0 and x[-1] == 100
+    np.testing.assert_allclose(y[x < 50], 0.0)
+    np.testing.assert_allclose(y[(x >= 50) & (x < 80)], 0.2)
+    np.testing.assert_allclose(y[x >= 80], 0.1)
+    with pytest.raises(ValueError, match="no design trends"):
+        plot_design_trends({}, {TOY_ID: SPACE})

@@ -242,3 +242,45 @@ def test_pre_registered_hypotheses_are_the_only_comparisons_holm_corrected_per_e
     assert f"pre-registered hypotheses, one-sided, and no other comparison: {registered}" in summary
     assert "Holm-corrected over each env's hypotheses" in summary
     assert "| codesign | random |" not in summary
+
+
+def test_the_report_draws_the_design_trends_and_the_export_keeps_them(tmp_path):
+    from codesign.rundir import DESIGN_HISTORY, DESIGN_TREND, RunDir
+    from tests.codesign.toy import SPACE
+
+    out = constructed_study(tmp_path)
+    half = 0.5 * (SPACE.high - SPACE.low)
+    for r in load_results(out).runs:
+        run = RunDir(r.out)
+        with open(run.file("config.json"), "w") as f:
+            json.dump({"design_space": {"names": list(SPACE.names)}}, f)
+        if r.method != "codesign":
+            continue
+        for k, steps in enumerate((0, 4096, 8192)):  # drifting up by 0.1 of the range a record
+            means = [list(SPACE.default + 0.1 * k * half)] * 2
+            run.append(DESIGN_HISTORY, {
+                "timesteps": steps, "event": "update", "alive": [True, True], "means": means,
+                "stds": [list(0.2 * half)] * 2, "mode": means[0],
+            })  # fmt: skip
+    summary = open(write_report(out).path).read()
+    assert "](design_trends.png)" in summary and os.path.exists(
+        os.path.join(out, "design_trends.png")
+    )
+    dest = tmp_path / "exported"
+    written = export(out, str(dest))
+    trends = sorted(f for f in written if f.endswith(DESIGN_TREND))
+    assert trends == [os.path.join(study_fns.name("codesign", s), DESIGN_TREND) for s in range(5)]
+    assert (
+        "design_trends.png" in written
+        and not (dest / study_fns.name("default", 0) / DESIGN_TREND).exists()
+    )
+    kept = RunDir(str(dest / study_fns.name("codesign", 3)))
+    assert not kept.has(DESIGN_HISTORY)
+    assert (
+        kept.design_trend()
+        == RunDir(os.path.join(out, study_fns.name("codesign", 3))).design_trend()
+    )
+    # The exported study draws them again, from design_trend.csv alone.
+    os.remove(dest / "design_trends.png")
+    assert "](design_trends.png)" in open(write_report(str(dest)).path).read()
+    assert (dest / "design_trends.png").exists()

@@ -145,3 +145,27 @@ def test_component_samples_and_their_designs():
     dist.alive[2] = False
     with pytest.raises(ValueError, match="not an alive component"):
         dist.sample_component(2, 1, np.random.default_rng(0))
+
+
+def test_the_mixture_s_marginals_are_those_of_its_alive_components():
+    from codesign.distribution import mixture_marginals
+
+    # Components at 0 and 2 with std 1 (and a dead one far away): mean 1, variance 1 + 1.
+    alive = [True, True, False]
+    means = [[0.0, 5.0], [2.0, 5.0], [100.0, -100.0]]
+    stds = [[1.0, 0.5], [1.0, 0.5], [9.0, 9.0]]
+    mean, std = mixture_marginals(alive, means, stds)
+    np.testing.assert_allclose(mean, [1.0, 5.0])
+    np.testing.assert_allclose(std, [np.sqrt(2.0), 0.5])
+    # The same as the sample moments of the mixture it describes.
+    d = DesignDistribution(dim=2, n_components=3, rng=np.random.default_rng(0), init_std=0.3)
+    d.alive[1] = False
+    rng = np.random.default_rng(1)
+    samples = np.array([d.sample(rng)[0] for _ in range(20000)])
+    mean, std = mixture_marginals(d.alive, d.means, d.stds)
+    np.testing.assert_allclose(samples.mean(axis=0), mean, atol=0.02)
+    np.testing.assert_allclose(samples.std(axis=0), std, rtol=0.03)
+    with pytest.raises(ValueError, match="no component is alive"):
+        mixture_marginals([False, False], means[:2], stds[:2])
+    with pytest.raises(ValueError, match=r"need alive \(K,\)"):
+        mixture_marginals([True], means, stds)

@@ -106,3 +106,43 @@ def test_the_learning_curve_is_thinned_and_kept_where_the_logs_are_gone(tmp_path
     os.makedirs(kept.path)
     assert run.write_curve(kept.file(CURVE)) and kept.curve() == rows
     assert not RunDir(tmp_path / "empty").write_curve(str(tmp_path / "none.csv"))
+
+
+def _history(alive, means, stds, steps, event):
+    return {"timesteps": steps, "event": event, "alive": alive, "means": means, "stds": stds,
+            "mode": means[0]}  # fmt: skip
+
+
+def test_the_design_trend_is_the_history_s_marginals_and_kept_where_the_history_is_gone(tmp_path):
+    import json
+
+    from codesign.rundir import DESIGN_HISTORY, DESIGN_TREND, RunDir
+
+    run = RunDir(tmp_path / "run")
+    os.makedirs(run.path)
+    with open(run.file("config.json"), "w") as f:
+        json.dump({"design_space": {"names": ["a", "b"]}}, f)
+    history = [
+        _history([True, True], [[0.1, 0.2], [0.3, 0.2]], [[0.1, 0.1]] * 2, 0, "init"),
+        _history([True, True], [[0.2, 0.2], [0.4, 0.2]], [[0.1, 0.1]] * 2, 100, "update"),
+        _history([True, True], [[0.9, 0.9], [0.9, 0.9]], [[0.1, 0.1]] * 2, 200, "update"),
+        # Killed after 200 and resumed from a checkpoint at 150: 200 is recorded again.
+        _history([True, True], [[0.25, 0.2], [0.45, 0.2]], [[0.1, 0.1]] * 2, 200, "update"),
+        _history([False, True], [[0.25, 0.2], [0.45, 0.2]], [[0.1, 0.1]] * 2, 250, "prune"),
+    ]
+    for record in history:
+        run.append(DESIGN_HISTORY, record)
+    rows = run.design_trend()
+    assert [(r["timesteps"], r["event"], r["alive"]) for r in rows] == [
+        (0.0, "init", 2.0), (100.0, "update", 2.0), (200.0, "update", 2.0),
+        (250.0, "prune", 1.0),
+    ]  # fmt: skip
+    assert rows[2]["a_mean"] == pytest.approx(0.35) and rows[2]["a_mode"] == 0.25
+    assert rows[2]["a_std"] == pytest.approx(np.sqrt(0.01 + 0.01)) and rows[2]["b_std"] == 0.1
+    assert rows[3]["a_mean"] == 0.45 and rows[3]["a_std"] == pytest.approx(0.1)  # the alive one
+    # An exported copy keeps design_trend.csv alone, and reads the same rows from it.
+    kept = RunDir(tmp_path / "kept")
+    os.makedirs(kept.path)
+    assert run.write_design_trend(kept.file(DESIGN_TREND)) and kept.design_trend() == rows
+    assert RunDir(tmp_path / "empty").design_trend() == []
+    assert not RunDir(tmp_path / "empty").write_design_trend(str(tmp_path / "none.csv"))
