@@ -223,8 +223,13 @@ class CoDesignCallback(BaseCallback):
         if self.schedule.gate is not None and self._episode_limit is None:
             self._episode_limit = self._find_episode_limit()
         self.install(self.training_env)
-        if self.run_dir is not None and not self.run_dir.has(DESIGN_HISTORY):
-            self._record("init")
+        if self.run_dir is not None:
+            # A resumed run goes on from its checkpoint's step: what it recorded after that
+            # step, before it stopped, it records again.
+            for name in (DESIGN_HISTORY, HISTOGRAMS):
+                self.run_dir.truncate_records(name, self.num_timesteps)
+            if not self.run_dir.has(DESIGN_HISTORY):
+                self._record("init")
 
     def _on_step(self) -> bool:
         designing = self._learning() and self.phase() == "design"

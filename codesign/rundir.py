@@ -277,6 +277,44 @@ class RunDir(Directory):
                     ) from None
         return out
 
+    def truncate_records(self, name: str, after_timestep: int) -> int:
+        """Drop the records of the JSON-lines file ``name`` made after step ``after_timestep``
+        (their ``timesteps`` field), and a last line cut short (a process killed while
+        appending): a run resumed from a checkpoint runs those steps again, and records them
+        again.
+
+        Returns:
+            The number of records dropped.
+
+        Raises:
+            RunDirError: If a line before the last is damaged.
+        """
+        path = self.file(name)
+        if not os.path.exists(path):
+            return 0
+        with open(path, encoding="utf-8") as f:
+            lines = [line for line in f.read().split("\n") if line.strip()]
+        kept = []
+        for number, line in enumerate(lines, start=1):
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as err:
+                if number == len(lines):
+                    break  # cut short by a kill
+                raise RunDirError(
+                    f"{path} is damaged at line {number} ({err}); delete that line to read the "
+                    "others"
+                ) from None
+            if record.get("timesteps", 0) <= after_timestep:
+                kept.append(line)
+        dropped = len(lines) - len(kept)
+        if dropped:
+            tmp = f"{path}.tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write("".join(line + "\n" for line in kept))
+            os.replace(tmp, path)
+        return dropped
+
     def training_progress(self) -> list[dict[str, str]]:
         """The learning curve's rows (a sweep's are its best trial's: see
         :class:`baselines.sweepdir.SweepDir`)."""
@@ -343,17 +381,12 @@ class RunDir(Directory):
         names = self.config()["design_space"]["names"]
         rows: list[dict[str, Any]] = []
         for record in self.records(DESIGN_HISTORY):
-            # A run resumed from a checkpoint records again what it recorded after that
-            # checkpoint: the later records replace the earlier ones (two events of one step,
-            # a pruning and the start of fine-tuning, are not a repeat).
-            while rows and (
-                rows[-1]["timesteps"] > record["timesteps"]
-                or (
-                    rows[-1]["timesteps"] == record["timesteps"]
-                    and rows[-1]["event"] == record["event"]
-                )
-            ):
-                rows.pop()
+            # A run of an older version, resumed from a checkpoint, recorded again what it had
+            # recorded after that checkpoint (now the callback drops those records when it
+            # resumes): from where the steps go back, the later records replace the earlier.
+            if rows and rows[-1]["timesteps"] > record["timesteps"]:
+                while rows and rows[-1]["timesteps"] >= record["timesteps"]:
+                    rows.pop()
             mean, std = mixture_marginals(record["alive"], record["means"], record["stds"])
             row: dict[str, Any] = {
                 "timesteps": float(record["timesteps"]),

@@ -1,5 +1,6 @@
 """The training-episode log: one row per finished episode, with its own design, across resumes."""
 
+import json
 import os
 
 import numpy as np
@@ -69,8 +70,19 @@ def test_a_resumed_run_logs_each_episode_once(tmp_path):
     # As if killed later, after another append and in the middle of the next one.
     with open(os.path.join(out, EPISODES), "a") as f:
         f.write("8992,0,5.0,8,0.1000,0.2000\n" * 4 + "9024,1,4.")
+    # And after a design update past the checkpoint, and in the middle of the next record.
+    history = os.path.join(out, DESIGN_HISTORY)
+    with open(history) as f:
+        last = json.loads(f.read().splitlines()[-1])
+    with open(history, "a") as f:
+        f.write(json.dumps({**last, "timesteps": 8992, "event": "stale"}) + '\n{"timesteps": 90')
     codesign.train(ENV_ID, TOTAL, out=out, resume=True)
     assert_each_episode_once(read_episodes(out))
+    with open(history) as f:
+        records = [json.loads(line) for line in f]
+    steps = [r["timesteps"] for r in records]
+    assert steps == sorted(steps) and steps[-1] > 8960 and records[0]["event"] == "init"
+    assert "stale" not in {r["event"] for r in records}
 
 
 def test_rows_are_appended_per_rollout_from_the_infos_of_finished_episodes(tmp_path):

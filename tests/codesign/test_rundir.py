@@ -126,8 +126,12 @@ def test_the_design_trend_is_the_history_s_marginals_and_kept_where_the_history_
         _history([True, True], [[0.1, 0.2], [0.3, 0.2]], [[0.1, 0.1]] * 2, 0, "init"),
         _history([True, True], [[0.2, 0.2], [0.4, 0.2]], [[0.1, 0.1]] * 2, 100, "update"),
         _history([True, True], [[0.9, 0.9], [0.9, 0.9]], [[0.1, 0.1]] * 2, 200, "update"),
-        # Killed after 200 and resumed from a checkpoint at 150: 200 is recorded again.
+        _history([True, True], [[0.9, 0.9], [0.9, 0.9]], [[0.1, 0.1]] * 2, 300, "update"),
+        # An older version, killed after 300 and resumed from a checkpoint at 150, recorded
+        # 200 and 300 again: the later records replace the earlier.
         _history([True, True], [[0.25, 0.2], [0.45, 0.2]], [[0.1, 0.1]] * 2, 200, "update"),
+        # Two prunings of one step (a short budget) are not a repeat.
+        _history([False, True], [[0.25, 0.2], [0.45, 0.2]], [[0.1, 0.1]] * 2, 250, "prune"),
         _history([False, True], [[0.25, 0.2], [0.45, 0.2]], [[0.1, 0.1]] * 2, 250, "prune"),
     ]
     for record in history:
@@ -135,7 +139,7 @@ def test_the_design_trend_is_the_history_s_marginals_and_kept_where_the_history_
     rows = run.design_trend()
     assert [(r["timesteps"], r["event"], r["alive"]) for r in rows] == [
         (0.0, "init", 2.0), (100.0, "update", 2.0), (200.0, "update", 2.0),
-        (250.0, "prune", 1.0),
+        (250.0, "prune", 1.0), (250.0, "prune", 1.0),
     ]  # fmt: skip
     assert rows[2]["a_mean"] == pytest.approx(0.35) and rows[2]["a_mode"] == 0.25
     assert rows[2]["a_std"] == pytest.approx(np.sqrt(0.01 + 0.01)) and rows[2]["b_std"] == 0.1
@@ -146,3 +150,21 @@ def test_the_design_trend_is_the_history_s_marginals_and_kept_where_the_history_
     assert run.write_design_trend(kept.file(DESIGN_TREND)) and kept.design_trend() == rows
     assert RunDir(tmp_path / "empty").design_trend() == []
     assert not RunDir(tmp_path / "empty").write_design_trend(str(tmp_path / "none.csv"))
+
+
+def test_records_after_a_checkpoint_s_step_and_a_line_cut_short_are_dropped(tmp_path):
+    from codesign.rundir import DESIGN_HISTORY, RunDir
+
+    run = RunDir(tmp_path)
+    assert run.truncate_records(DESIGN_HISTORY, 0) == 0 and not run.has(DESIGN_HISTORY)
+    for steps in (0, 100, 100, 200):
+        run.append(DESIGN_HISTORY, {"timesteps": steps})
+    with open(run.file(DESIGN_HISTORY), "a") as f:
+        f.write('{"timesteps": 3')  # killed while appending
+    assert run.truncate_records(DESIGN_HISTORY, 100) == 2
+    assert [r["timesteps"] for r in run.records(DESIGN_HISTORY)] == [0, 100, 100]
+    assert run.truncate_records(DESIGN_HISTORY, 100) == 0
+    with open(run.file(DESIGN_HISTORY), "a") as f:
+        f.write('{"timesteps": \n{"timesteps": 400}\n')  # damaged before the last line
+    with pytest.raises(RunDirError, match="damaged at line 4"):
+        run.truncate_records(DESIGN_HISTORY, 100)
