@@ -263,19 +263,7 @@ class RunDir(Directory):
         path = self.file(name)
         if not os.path.exists(path):
             raise RunDirError(f"{self.path} has no {name}: is it a co-design run directory?")
-        out = []
-        with open(path, encoding="utf-8") as f:
-            for number, line in enumerate(f, start=1):
-                if not line.strip():
-                    continue
-                try:
-                    out.append(json.loads(line))
-                except json.JSONDecodeError as err:
-                    raise RunDirError(
-                        f"{path} is damaged at line {number} ({err}); delete that line to read "
-                        "the others"
-                    ) from None
-        return out
+        return [record for _, record in _json_lines(path)]
 
     def truncate_records(self, name: str, after_timestep: int) -> int:
         """Drop the records of the JSON-lines file ``name`` made after step ``after_timestep``
@@ -292,22 +280,10 @@ class RunDir(Directory):
         path = self.file(name)
         if not os.path.exists(path):
             return 0
+        lines = _json_lines(path, cut_short_ok=True)
+        kept = [line for line, record in lines if record.get("timesteps", 0) <= after_timestep]
         with open(path, encoding="utf-8") as f:
-            lines = [line for line in f.read().split("\n") if line.strip()]
-        kept = []
-        for number, line in enumerate(lines, start=1):
-            try:
-                record = json.loads(line)
-            except json.JSONDecodeError as err:
-                if number == len(lines):
-                    break  # cut short by a kill
-                raise RunDirError(
-                    f"{path} is damaged at line {number} ({err}); delete that line to read the "
-                    "others"
-                ) from None
-            if record.get("timesteps", 0) <= after_timestep:
-                kept.append(line)
-        dropped = len(lines) - len(kept)
+            dropped = sum(1 for line in f if line.strip()) - len(kept)
         if dropped:
             tmp = f"{path}.tmp"
             with open(tmp, "w", encoding="utf-8") as f:
@@ -479,6 +455,29 @@ class RunDir(Directory):
         if not os.path.isdir(self.path):
             what = "is a file" if os.path.exists(self.path) else "does not exist"
             raise RunDirError(f"{self.path} {what}: give the directory of a run (its --out)")
+
+
+def _json_lines(path: str, cut_short_ok: bool = False) -> list[tuple[str, dict[str, Any]]]:
+    """Each non-empty line of the JSON-lines file ``path`` with its record; with
+    ``cut_short_ok``, a last line that does not parse (a process killed while appending) is left
+    out.
+
+    Raises:
+        RunDirError: If another line is damaged.
+    """
+    with open(path, encoding="utf-8") as f:
+        lines = [(n, line.rstrip("\n")) for n, line in enumerate(f, start=1) if line.strip()]
+    out = []
+    for i, (number, line) in enumerate(lines):
+        try:
+            out.append((line, json.loads(line)))
+        except json.JSONDecodeError as err:
+            if cut_short_ok and i == len(lines) - 1:
+                break
+            raise RunDirError(
+                f"{path} is damaged at line {number} ({err}); delete that line to read the others"
+            ) from None
+    return out
 
 
 def _progress_part(name: str) -> int | None:
