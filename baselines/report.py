@@ -4,7 +4,8 @@
 interval, the sampled-action return, the steps used and the wall time; co-design against each
 other method (and the retrained designs against the default body): difference of means with a
 bootstrap interval, one-sided Welch and Mann-Whitney p-values, Holm-corrected (the numbers of
-:func:`baselines.compare.statistics`); the settings every method ran with, as its runs recorded
+:func:`baselines.compare.statistics`); where the final designs ended (:func:`final_designs`);
+the settings every method ran with, as its runs recorded
 them; the figures (:mod:`baselines.plots`); and the status of every run. It works on a study in
 progress too, and on one with damaged runs: they are named, and left out of every number.
 :func:`export` copies what a study keeps in version control.
@@ -222,6 +223,81 @@ def _reading(c: dict[str, Any], values: StudyResults) -> str:
     return head + verdict
 
 
+# ------------------------------------------------------------------------- the final designs
+def final_designs(results: StudyResults, spaces: dict[str, Any]) -> list[dict[str, Any]]:
+    """Where each design method's final designs ended, per env and parameter (descriptive).
+
+    Args:
+        results: The study's results.
+        spaces: The design space of each env id.
+
+    Returns:
+        One row per env, method of :data:`DESIGN_METHODS` with finished runs, and parameter, in
+        the report's order: ``env_id``, ``method``, ``parameter``, ``default`` (its value),
+        ``seeds``, ``mean`` (the mean final value over seeds), ``u_mean`` and ``u_sd`` (of the
+        value normalized to the bounds, -1 the lower, +1 the upper; the sd over seeds, 0 with
+        one seed), ``above`` and ``below`` (how many seeds ended above and below the default).
+    """
+    rows = []
+    for env in results.spec.envs:
+        space = spaces[env]
+        u_default = space.normalize(space.default)
+        for method in METHODS:
+            if method not in DESIGN_METHODS:
+                continue
+            rs = sorted(results.finished(env, method), key=lambda r: r.seed)
+            if not rs:
+                continue
+            xs = np.array([space.validate(r.design) for r in rs])
+            us = np.array([space.normalize(x) for x in xs])
+            for i, name in enumerate(space.names):
+                delta = us[:, i] - u_default[i]
+                rows.append({
+                    "env_id": env, "method": method, "parameter": name,
+                    "default": float(space.default[i]), "seeds": len(rs),
+                    "mean": float(xs[:, i].mean()), "u_mean": float(us[:, i].mean()),
+                    "u_sd": float(us[:, i].std(ddof=1)) if len(rs) > 1 else 0.0,
+                    "above": int((delta > 1e-9).sum()), "below": int((delta < -1e-9).sum()),
+                })  # fmt: skip
+    return rows
+
+
+def _design_lines(results: StudyResults, spaces: dict[str, Any]) -> list[str]:
+    rows = final_designs(results, spaces)
+    if not rows:
+        return []
+    lines = [
+        "## Final designs",
+        "",
+        "Where the final designs ended, per parameter (descriptive: no test). The mean final "
+        "value over seeds; normalized to the bounds (-1 the lower, +1 the upper, the default "
+        "body at 0 for the Morph envs), its mean and sd over seeds; and how many seeds ended "
+        "above and below the default value.",
+        "",
+    ]
+    for env in results.spec.envs:
+        mine = [r for r in rows if r["env_id"] == env]
+        methods = list(dict.fromkeys(r["method"] for r in mine))
+        if not methods:
+            continue
+        head = "| parameter | default | " + " | ".join(
+            f"{m} ({mine[[r['method'] for r in mine].index(m)]['seeds']} seeds)" for m in methods
+        )
+        lines += [f"{env}:", "", head + " |", "|---|---|" + "---|" * len(methods)]
+        for name in dict.fromkeys(r["parameter"] for r in mine):
+            cells = []
+            for m in methods:
+                (r,) = [r for r in mine if r["method"] == m and r["parameter"] == name]
+                cells.append(
+                    f"{r['mean']:.4g}: {r['u_mean']:+.2f} (sd {r['u_sd']:.2f}), "
+                    f"{r['above']} above, {r['below']} below"
+                )
+            default = next(r["default"] for r in mine if r["parameter"] == name)
+            lines.append(f"| {name} | {default:.4g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
 # ------------------------------------------------------------------------------ the settings
 def _flat(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     # design_optim.travel, schedule.warmup, ...: the fields a person would name.
@@ -365,8 +441,14 @@ def code_line(results: StudyResults) -> str:
 
 
 # ------------------------------------------------------------------------------- the summary
-def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list[str]) -> str:
-    """``summary.md``: the tables, what they show, the settings, the figures, the runs."""
+def render_summary(
+    results: StudyResults,
+    numbers: dict[str, Any],
+    figures: list[str],
+    spaces: dict[str, Any] | None = None,
+) -> str:
+    """``summary.md``: the tables, what they show, the final designs (given the envs' design
+    ``spaces``), the settings, the figures, the runs."""
     spec = results.spec
     lines = ["# Study: does co-design beat the baselines?", ""]
     done = sum(1 for r in results.runs if r.name in results.results)
@@ -462,6 +544,8 @@ def render_summary(results: StudyResults, numbers: dict[str, Any], figures: list
         "each is trained from scratch.",
         "",
     ]
+    if spaces is not None:
+        lines += _design_lines(results, spaces)
     lines += _settings_lines(results)
     lines += ["## Figures", ""]
     captions = {
@@ -558,7 +642,7 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
     import matplotlib.pyplot as plt
 
     plt.close("all")
-    path = study.write_summary(render_summary(results, numbers, figures))
+    path = study.write_summary(render_summary(results, numbers, figures, spaces))
     return Report(path, dict(results.damaged))
 
 

@@ -284,3 +284,36 @@ def test_the_report_draws_the_design_trends_and_the_export_keeps_them(tmp_path):
     os.remove(dest / "design_trends.png")
     assert "](design_trends.png)" in open(write_report(str(dest)).path).read()
     assert (dest / "design_trends.png").exists()
+
+
+def test_the_report_tables_where_the_final_designs_ended(tmp_path):
+    import dataclasses
+
+    from baselines.report import final_designs
+    from tests.codesign.toy import SPACE
+
+    out = constructed_study(tmp_path)
+    results = load_results(out)
+    # Co-design seed 4 ends below the default in height: its row counts it so.
+    name = study_fns.name("codesign", 4)
+    results.results[name] = dataclasses.replace(
+        results.results[name], design={"width": 1.0, "height": 0.2}
+    )
+    rows = {(r["method"], r["parameter"]): r for r in final_designs(results, {TOY_ID: SPACE})}
+    # Only the methods that choose a design: default's is the default, retrain's another's.
+    assert {m for m, _ in rows} == {"codesign", "random", "bayesopt"}
+    width, height = rows[("codesign", "width")], rows[("codesign", "height")]
+    # Constructed designs: 0.5 + 0.1 (seed + 1) on [0, 1], so u = 2 x - 1.
+    assert width["mean"] == pytest.approx(0.8) and width["default"] == 0.5
+    assert width["u_mean"] == pytest.approx(0.6)
+    assert width["u_sd"] == pytest.approx(np.std([0.2, 0.4, 0.6, 0.8, 1.0], ddof=1))
+    assert (width["above"], width["below"], width["seeds"]) == (5, 0, 5)
+    assert height["mean"] == pytest.approx((0.6 + 0.7 + 0.8 + 0.9 + 0.2) / 5)
+    assert (height["above"], height["below"]) == (4, 1)
+    assert rows[("random", "width")]["u_mean"] == pytest.approx(0.4)
+    summary = open(write_report(out).path).read()
+    table = summary.split("## Final designs")[1].split("## Settings")[0]
+    assert "| parameter | default | codesign (5 seeds) | random (3 seeds) | bayesopt (3 seeds) |" in (
+        table
+    )
+    assert "| width | 0.5 | 0.8: +0.60 (sd 0.32), 5 above, 0 below |" in table
