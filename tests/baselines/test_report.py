@@ -313,7 +313,6 @@ def test_the_report_tables_where_the_final_designs_ended(tmp_path):
     assert rows[("random", "width")]["u_mean"] == pytest.approx(0.4)
     summary = open(write_report(out).path).read()
     table = summary.split("## Final designs")[1].split("## Settings")[0]
-    assert "| parameter | default | codesign (5 seeds) | random (3 seeds) | bayesopt (3 seeds) |" in (
-        table
-    )
+    head = "| parameter | default | codesign (5 seeds) | random (3 seeds) | bayesopt (3 seeds) |"
+    assert head in table
     assert "| width | 0.5 | 0.8: +0.60 (sd 0.32), 5 above, 0 below |" in table
