@@ -213,6 +213,12 @@ def _reading(c: dict[str, Any], values: StudyResults) -> str:
         verdict = f"{a} is ahead, but not significantly at {ALPHA} ({ps})."
     else:
         verdict = f"no evidence that {a} is better ({ps})."
+    if r.high < 0 and r.t_high is not None and r.t_high < 0:
+        # The tests are one-sided (is a better?); the intervals are two-sided and say more.
+        verdict += (
+            f" Both 95% intervals of the difference lie below zero: {a} scored lower than {b} "
+            "(read from the intervals; the one-sided tests ask only whether it is better)."
+        )
     # A rank test cannot go below 1 / C(n_a + n_b, n_a): say so when it is there already.
     floor = 1.0 / math.comb(r.n_a + r.n_b, r.n_a)
     if r.mwu_p is not None and r.mwu_p <= floor * (1 + 1e-9):

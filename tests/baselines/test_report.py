@@ -316,3 +316,21 @@ def test_the_report_tables_where_the_final_designs_ended(tmp_path):
     head = "| parameter | default | codesign (5 seeds) | random (3 seeds) | bayesopt (3 seeds) |"
     assert head in table
     assert "| width | 0.5 | 0.8: +0.60 (sd 0.32), 5 above, 0 below |" in table
+
+
+def test_a_method_whose_intervals_lie_below_zero_is_said_to_score_lower(tmp_path, monkeypatch):
+    # Retrain far below the default body (1,143-3,107): both intervals of its difference < 0.
+    monkeypatch.setitem(study_fns.VALUES, "retrain", [100.0, 120.0, 90.0, 110.0, 105.0])
+    out = constructed_study(tmp_path)
+    numbers = statistics(load_results(out))
+    (c,) = [
+        c for c in numbers["comparisons"] if (c["method"], c["against"]) == ("retrain", "default")
+    ]
+    assert c["result"].high < 0 and c["result"].t_high < 0
+    summary = open(write_report(out).path).read()
+    readings = summary.split("## What the numbers show")[1].split("##")[0]
+    lines = {line.split(": ")[0].split(", ")[1]: line for line in readings.split("\n- ")[1:]}
+    below = "Both 95% intervals of the difference lie below zero"
+    assert f"{below}: retrain scored lower than default" in lines["retrain against default"]
+    # Co-design's intervals against the default body straddle zero: no such sentence.
+    assert below not in lines["codesign against default"]
