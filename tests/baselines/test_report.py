@@ -334,3 +334,34 @@ def test_a_method_whose_intervals_lie_below_zero_is_said_to_score_lower(tmp_path
     assert f"{below}: retrain scored lower than default" in lines["retrain against default"]
     # Co-design's intervals against the default body straddle zero: no such sentence.
     assert below not in lines["codesign against default"]
+
+
+CONFIRM = os.path.join(os.path.dirname(__file__), "..", "..", "results", "confirm")
+
+
+def test_the_pre_registered_report_is_made_again_and_its_readme_quotes_it():
+    from baselines.report import render_summary
+    from codesign.envs import check_design_env
+
+    results = load_results(CONFIRM)
+    assert len(results.results) == len(results.runs) == 100 and not results.damaged
+    numbers = statistics(results)
+    spaces = {env: check_design_env(env) for env in results.spec.envs}
+    after = render_summary(results, numbers, [], spaces)  # the numbers alone: no figure drawn
+    with open(os.path.join(CONFIRM, "summary.md"), encoding="utf-8") as f:
+        before = f.read()
+
+    def section(text, title):
+        return text.split(f"## {title}")[1].split("\n## ")[0]
+
+    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
+    for title in titles:
+        assert section(after, title) == section(before, title)
+    # Every difference and interval the README's report quotes is the summary's.
+    with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
+        report = section(f.read(), "Report: the primary study")
+    rows = [r for r in section(after, "Comparisons").splitlines() if r.startswith("| Morph")]
+    assert len(rows) == 8
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert f"| {cells[3]} | {cells[5]} | {cells[6]} | {cells[9]} | {cells[10]} |" in report
