@@ -213,7 +213,7 @@ def _reading(c: dict[str, Any], values: StudyResults) -> str:
         verdict = f"{a} is ahead, but not significantly at {ALPHA} ({ps})."
     else:
         verdict = f"no evidence that {a} is better ({ps})."
-    if r.high < 0 and r.t_high is not None and r.t_high < 0:
+    if r.high is not None and r.high < 0 and r.t_high is not None and r.t_high < 0:
         # The tests are one-sided (is a better?); the intervals are two-sided and say more.
         verdict += (
             f" Both 95% intervals of the difference lie below zero: {a} scored lower than {b} "
