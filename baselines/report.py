@@ -282,23 +282,26 @@ def _design_lines(results: StudyResults, spaces: dict[str, Any]) -> list[str]:
         "",
     ]
     for env in results.spec.envs:
-        mine = [r for r in rows if r["env_id"] == env]
-        methods = list(dict.fromkeys(r["method"] for r in mine))
+        cell = {(r["method"], r["parameter"]): r for r in rows if r["env_id"] == env}
+        methods = list(dict.fromkeys(m for m, _ in cell))
         if not methods:
             continue
-        head = "| parameter | default | " + " | ".join(
-            f"{m} ({mine[[r['method'] for r in mine].index(m)]['seeds']} seeds)" for m in methods
-        )
-        lines += [f"{env}:", "", head + " |", "|---|---|" + "---|" * len(methods)]
-        for name in dict.fromkeys(r["parameter"] for r in mine):
-            cells = []
-            for m in methods:
-                (r,) = [r for r in mine if r["method"] == m and r["parameter"] == name]
-                cells.append(
-                    f"{r['mean']:.4g}: {r['u_mean']:+.2f} (sd {r['u_sd']:.2f}), "
-                    f"{r['above']} above, {r['below']} below"
-                )
-            default = next(r["default"] for r in mine if r["parameter"] == name)
+        names = list(dict.fromkeys(p for _, p in cell))
+        seeds = [cell[(m, names[0])]["seeds"] for m in methods]
+        head = " | ".join(f"{m} ({n} seeds)" for m, n in zip(methods, seeds))
+        lines += [
+            f"{env}:",
+            "",
+            f"| parameter | default | {head} |",
+            "|---|---|" + "---|" * len(methods),
+        ]
+        for name in names:
+            cells = [
+                f"{r['mean']:.4g}: {r['u_mean']:+.2f} (sd {r['u_sd']:.2f}), "
+                f"{r['above']} above, {r['below']} below"
+                for r in (cell[(m, name)] for m in methods)
+            ]
+            default = cell[(methods[0], name)]["default"]
             lines.append(f"| {name} | {default:.4g} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
