@@ -18,6 +18,7 @@ import json
 import math
 import os
 import shutil
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -187,6 +188,17 @@ def statistics(results: StudyResults, seed: int = stats.BOOTSTRAP_SEED) -> dict[
         numbers["methods"] += part["methods"]
         numbers["comparisons"] += part["comparisons"]
     return numbers
+
+
+def _no_comparison(methods: Iterable[str], pairs: Iterable[tuple[str, str]], paired: bool) -> str:
+    """Why the Comparisons section is empty: no finished pair yet, or no pair in the spec."""
+    listed = ", ".join(f"{a} against {b}" for a, b in pairs)
+    if paired:
+        return f"None: a comparison needs finished runs of both its methods on an env ({listed})."
+    return (
+        f"None: this study's methods ({', '.join(methods)}) make none of the report's "
+        f"comparisons ({listed}); its numbers are descriptive."
+    )
 
 
 def _reading(c: dict[str, Any], values: StudyResults) -> str:
@@ -527,6 +539,7 @@ def render_summary(
         "",
     ]
     pairs = results.spec.hypotheses or COMPARISONS
+    paired = any(a in spec.methods and b in spec.methods for a, b in pairs)
     if results.spec.hypotheses:
         lines += [
             "The spec's pre-registered hypotheses, one-sided, and no other comparison: "
@@ -539,20 +552,23 @@ def render_summary(
         family = "each env's hypotheses" if results.spec.hypotheses else None
         lines += [tests_note(numbers, family=family), "", comparisons_table(numbers)]
     else:
-        lines += [
-            "None: a comparison needs finished runs of both its methods on an env "
-            f"({', '.join(f'{a} against {b}' for a, b in pairs)})."
-        ]
+        lines += [_no_comparison(spec.methods, pairs, paired)]
     lines += ["", "## What the numbers show", ""]
-    lines += [_reading(c, results) for c in numbers["comparisons"]] or ["- no comparison yet."]
-    lines += [
-        "",
-        "`codesign` against `retrain` separates the body from the policy: the same final "
-        "designs, under co-design's own policy and under a policy trained from scratch for T. "
-        "`retrain` against `default` asks whether co-design's bodies are better bodies when "
-        "each is trained from scratch.",
-        "",
+    lines += [_reading(c, results) for c in numbers["comparisons"]] or [
+        "- no comparison yet."
+        if paired
+        else "- no comparison: the final returns above, and "
+        "the steps each method used, are the study's numbers."
     ]
+    if "retrain" in spec.methods:
+        lines += [
+            "",
+            "`codesign` against `retrain` separates the body from the policy: the same final "
+            "designs, under co-design's own policy and under a policy trained from scratch for "
+            "T. `retrain` against `default` asks whether co-design's bodies are better bodies "
+            "when each is trained from scratch.",
+        ]
+    lines += [""]
     if spaces is not None:
         lines += _design_lines(results, spaces)
     lines += _settings_lines(results)

@@ -211,8 +211,48 @@ def test_a_study_of_one_method_says_it_has_no_comparison(tmp_path):
     run_study(write(tmp_path / "one.toml", one), out, SerialExecutor(), study_fns.constructed_run)
     summary = open(write_report(out).path).read()
     section = summary.split("## Comparisons")[1].split("## What the numbers show")[0]
-    assert "None: a comparison needs finished runs of both its methods" in section
+    assert "None: this study's methods (default) make none of the report's comparisons" in section
     assert "| env | method | against |" not in section
+
+
+def test_a_study_of_the_searches_alone_is_said_to_be_descriptive(tmp_path):
+    searches = (
+        CONSTRUCTED.split("[methods.codesign]")[0]
+        + "[methods.random]"
+        + (CONSTRUCTED.split("[methods.random]")[1])
+    )
+    out = str(tmp_path / "study")
+    run_study(
+        write(tmp_path / "s.toml", searches), out, SerialExecutor(), study_fns.constructed_run
+    )
+    summary = open(write_report(out).path).read()
+    section = summary.split("## Comparisons")[1].split("## Final designs")[0]
+    assert "(random, bayesopt) make none of the report's comparisons" in section
+    assert "its numbers are descriptive" in section and "- no comparison yet." not in section
+    assert "- no comparison: the final returns above" in section
+    # The sentence on what `retrain` separates belongs to studies that have it.
+    assert "`retrain`" not in summary
+    full = str(tmp_path / "full")
+    run_study(
+        write(tmp_path / "f.toml", CONSTRUCTED), full, SerialExecutor(), study_fns.constructed_run
+    )
+    assert "separates the body from the policy" in open(write_report(full).path).read()
+
+
+def test_a_pair_whose_runs_are_not_finished_is_named_as_waiting(tmp_path):
+    head = CONSTRUCTED.split("[methods.codesign]")[0]
+    two = head + "[methods.codesign]\nseeds = [0, 1]\n[methods.default]\nseeds = [0, 1]\n"
+
+    def only_default(task):
+        if task["method"] != "default":
+            raise RuntimeError("this run fails, so its method has no finished run")
+        return study_fns.constructed_run(task)
+
+    out = str(tmp_path / "study")
+    run_study(write(tmp_path / "two.toml", two), out, SerialExecutor(), only_default)
+    summary = open(write_report(out).path).read()
+    section = summary.split("## Comparisons")[1].split("## What the numbers show")[0]
+    assert "None: a comparison needs finished runs of both its methods" in section
 
 
 def test_pre_registered_hypotheses_are_the_only_comparisons_holm_corrected_per_env(tmp_path):
