@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from baselines.executors import LocalExecutor, SerialExecutor, TrialFn
-from baselines.spec import CODESIGN_METHODS, METHODS, StudySpec, load_spec
+from baselines.spec import CODESIGN_METHODS, METHODS, SpecError, StudySpec, load_spec
 from baselines.studydir import STUDY, STUDY_SPEC, StudyDir, run_name
 from baselines.sweep import SEARCHES, run_baseline
 from baselines.sweepdir import open_run
@@ -214,6 +214,8 @@ def run_study(
             f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
         )
     runs = plan(spec, out, command)
+    if restore is not None and _nothing_exported(restore, spec):
+        restore = None  # the registered spec's own folder, before its first export
     restored = _restorable(restore, spec, runs) if restore is not None else []
     executor = executor if executor is not None else LocalExecutor(1)
     capacity = max(1, int(getattr(executor, "workers", 1)))
@@ -294,6 +296,20 @@ def _spec_changes(state: dict[str, Any], spec: StudySpec) -> list[str]:
     study)."""
     old, new = state.get("spec") or {}, spec.to_dict()
     return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+
+
+def _nothing_exported(source: str, spec: StudySpec) -> bool:
+    """Whether ``source`` holds this study's spec and no export yet: a registered study's
+    folder before its first export, where --restore has nothing to copy (so that one command
+    continues every study of a registration, run or not)."""
+    exported = StudyDir(source)
+    if os.path.isfile(exported.file(STUDY)) or not os.path.isfile(exported.file(STUDY_SPEC)):
+        return False
+    try:
+        registered, _ = load_spec(exported.file(STUDY_SPEC))
+    except SpecError:
+        return False
+    return registered.to_dict() == spec.to_dict()
 
 
 def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[PlannedRun]:

@@ -175,6 +175,20 @@ def test_an_interrupted_study_ends_its_runs_before_it_lets_go_of_its_lock(tmp_pa
     assert executor.stopped_with_lock is True and not (out / "study.lock").exists()
 
 
+def test_restore_from_a_registered_spec_s_folder_with_no_export_yet_runs_the_study(tmp_path):
+    # A registration commits each study's spec in a folder of its own, which its export fills
+    # later: --restore that folder before the first export has nothing to copy, and runs.
+    text = 'envs = ["MorphHopper-v0"]\ntimesteps = 4096\n[methods.default]\nseeds = [0, 1]\n'
+    registered = tmp_path / "registered"
+    registered.mkdir()
+    spec = write(registered / "spec.toml", text)
+    out = tmp_path / "study"
+    state = run_study(spec, str(out), SerialExecutor(), study_fns.constructed_run,
+                      restore=str(registered))  # fmt: skip
+    assert [s["status"] for s in state["runs"].values()] == ["done", "done"]
+    assert sorted(os.listdir(registered)) == ["spec.toml"]  # the source is only read
+
+
 @pytest.mark.heavy
 def test_a_study_continues_from_its_export_on_a_machine_without_its_run_directories(tmp_path):
     # Machine A: co-design seed 0 finishes, seed 1 fails, the study is killed at retrain 0.
@@ -202,6 +216,13 @@ def test_a_study_continues_from_its_export_on_a_machine_without_its_run_director
 
     with pytest.raises(RunDirError, match="is not an exported study"):
         again(spec, str(tmp_path))
+    # A folder with a spec of its own and no export is refused too, unless the spec is this
+    # study's (a registered study not yet exported: nothing to restore, the study runs).
+    registered = tmp_path / "registered"
+    registered.mkdir()
+    write(registered / "spec.toml", text.replace("timesteps = 4096", "timesteps = 8192"))
+    with pytest.raises(RunDirError, match="is not an exported study"):
+        again(spec, str(registered))
     other = write(tmp_path / "other.toml", text.replace("timesteps = 4096", "timesteps = 8192"))
     with pytest.raises(RunDirError, match=r"different study \(the specs differ in \['timesteps'\]"):
         again(other, str(kept))
