@@ -319,6 +319,73 @@ def _design_lines(results: StudyResults, spaces: dict[str, Any]) -> list[str]:
     return lines
 
 
+# ------------------------------------------------------------------------ the end of training
+
+#: The last share of each run's training steps over which :func:`end_of_training` averages.
+END_OF_TRAINING = 0.1
+
+
+def end_of_training(results: StudyResults) -> list[dict[str, Any]]:
+    """How long the training episodes lasted at the end of training, and what they returned
+    per step, per env and method (descriptive): whether a return comes from staying up (each
+    robot's survival reward is 1 a step) or from moving.
+
+    Each run's learning curve (a sweep's, its best trial's; SB3's mean return and length of the
+    last 100 training episodes, sampled actions) is averaged over its rows in the last
+    :data:`END_OF_TRAINING` of its steps; the table's values are means over seeds.
+
+    Returns:
+        One row per env and method with finished runs that have a curve: ``env_id``,
+        ``method``, ``seeds`` (the runs with a curve), ``return``, ``length`` and ``per_step``
+        (the mean over seeds of each seed's return divided by its length).
+    """
+    rows = []
+    for env in results.spec.envs:
+        for method in results.spec.methods:
+            returns, lengths = [], []
+            for r in results.runs:
+                if r.env_id != env or r.method != method or r.name not in results.results:
+                    continue
+                curve = open_run(r.out).curve()
+                if not curve:
+                    continue
+                start = (1.0 - END_OF_TRAINING) * curve[-1]["timesteps"]
+                tail = [c for c in curve if c["timesteps"] >= start]
+                returns.append(float(np.mean([c["return"] for c in tail])))
+                lengths.append(float(np.mean([c["length"] for c in tail])))
+            if returns:
+                rows.append({
+                    "env_id": env, "method": method, "seeds": len(returns),
+                    "return": float(np.mean(returns)), "length": float(np.mean(lengths)),
+                    "per_step": float(np.mean(np.array(returns) / np.array(lengths))),
+                })  # fmt: skip
+    return rows
+
+
+def _end_of_training_lines(results: StudyResults) -> list[str]:
+    rows = end_of_training(results)
+    if not rows:
+        return []
+    lines = [
+        "## The end of training",
+        "",
+        "The training episodes over the last "
+        f"{END_OF_TRAINING:.0%} of each run's steps (descriptive: no test): SB3's mean return "
+        "and length of the last 100 training episodes (sampled actions; a search's best trial), "
+        "averaged over that stretch, then over seeds. A return of about 1 a step is the "
+        "survival reward alone; a robot that moves earns more.",
+        "",
+        "| env | method | seeds | training return | episode length (steps) | return per step |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['env_id']} | {r['method']} | {r['seeds']} | {r['return']:,.1f} | "
+        f"{r['length']:,.0f} | {r['per_step']:.2f} |"
+        for r in rows
+    ]
+    return lines + [""]
+
+
 # ------------------------------------------------------------------------------ the settings
 def _flat(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     # design_optim.travel, schedule.warmup, ...: the fields a person would name.
@@ -571,6 +638,7 @@ def render_summary(
     lines += [""]
     if spaces is not None:
         lines += _design_lines(results, spaces)
+    lines += _end_of_training_lines(results)
     lines += _settings_lines(results)
     lines += ["## Figures", ""]
     captions = {

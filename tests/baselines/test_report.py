@@ -405,3 +405,26 @@ def test_the_pre_registered_report_is_made_again_and_its_readme_quotes_it():
     for row in rows:
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert f"| {cells[3]} | {cells[5]} | {cells[6]} | {cells[9]} | {cells[10]} |" in report
+
+
+def test_the_end_of_training_table_averages_each_curve_s_last_tenth_then_the_seeds(tmp_path):
+    from baselines.report import end_of_training
+
+    out = constructed_study(tmp_path)
+    for r in load_results(out).runs:
+        if r.method != "codesign":
+            continue  # the other methods have no curve, and no row
+        k = r.seed + 1
+        rows = [(0, 0, 1), (50, 0, 1), (90, 10 * k, 10), (95, 20 * k, 10), (100, 30 * k, 10)]
+        with open(os.path.join(r.out, "curve.csv"), "w") as f:
+            f.write("timesteps,return,length\n")
+            f.writelines(f"{t},{ret},{n}\n" for t, ret, n in rows)
+    # The rows from step 90 on: a return of 20 k over 10 steps for seed k - 1, k = 1..5.
+    assert end_of_training(load_results(out)) == [
+        {"env_id": TOY_ID, "method": "codesign", "seeds": 5, "return": 60.0, "length": 10.0,
+         "per_step": 6.0}
+    ]  # fmt: skip
+    summary = open(write_report(out).path).read()
+    section = summary.split("## The end of training")[1].split("\n## ")[0]
+    assert f"| {TOY_ID} | codesign | 5 | 60.0 | 10 | 6.00 |" in section
+    assert "| default |" not in section
