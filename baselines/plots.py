@@ -347,7 +347,9 @@ def plot_design_trends(
         "at the mode.",
         fontsize=8,
     )
-    fig.tight_layout()
+    # Keep the top 0.6 inch for the two-line title (tight_layout alone lets the first row's
+    # titles run into it).
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / fig.get_figheight()))
     if path is not None:
         fig.savefig(path, dpi=100)
     return fig

@@ -51,3 +51,29 @@ def test_the_design_trends_average_the_seeds_held_between_records():
     np.testing.assert_allclose(y[x >= 80], 0.1)
     with pytest.raises(ValueError, match="no design trends"):
         plot_design_trends({}, {TOY_ID: SPACE})
+
+
+def test_the_design_trends_title_sits_above_every_panel_of_a_tall_figure():
+    import numpy as np
+
+    from baselines.plots import plot_design_trends
+    from codesign.envs import check_design_env
+
+    # 25 and 8 parameters: 9 rows of panels
+    ant, hopper = check_design_env("MorphAnt-v0"), check_design_env("MorphHopper-v0")
+
+    def trend(space):
+        u = np.zeros((2, space.dim))
+        return {"steps": np.array([0.0, 100.0]), "events": np.array(["update"] * 2),
+                "mean": u, "std": np.full_like(u, 0.1)}  # fmt: skip
+
+    figure = plot_design_trends(
+        {
+            ("MorphAnt-v0", "codesign"): [trend(ant)],
+            ("MorphHopper-v0", "codesign"): [trend(hopper)],
+        },
+        {"MorphAnt-v0": ant, "MorphHopper-v0": hopper},
+    )
+    renderer = figure.canvas.get_renderer()
+    bottom = figure._suptitle.get_window_extent(renderer).y0
+    assert all(ax.title.get_window_extent(renderer).y1 < bottom for ax in figure.axes)
