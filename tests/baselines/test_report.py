@@ -428,3 +428,39 @@ def test_the_end_of_training_table_averages_each_curve_s_last_tenth_then_the_see
     section = summary.split("## The end of training")[1].split("\n## ")[0]
     assert f"| {TOY_ID} | codesign | 5 | 60.0 | 10 | 6.00 |" in section
     assert "| default |" not in section
+
+
+def test_the_secondary_report_is_made_again_and_its_readme_quotes_it():
+    from baselines.report import end_of_training, render_summary
+    from codesign.envs import check_design_env
+
+    robots = os.path.join(CONFIRM, "robots")
+    results = load_results(robots)
+    assert len(results.results) == len(results.runs) == 20 and not results.damaged
+    numbers = statistics(results)
+    spaces = {env: check_design_env(env) for env in results.spec.envs}
+    after = render_summary(results, numbers, [], spaces)
+    with open(os.path.join(robots, "summary.md"), encoding="utf-8") as f:
+        before = f.read()
+
+    def section(text, title):
+        return text.split(f"## {title}")[1].split("\n## ")[0]
+
+    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
+    for title in titles + ("The end of training",):
+        assert section(after, title) == section(before, title)
+    with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
+        report = section(f.read(), "Report: the secondary study")
+    # The returns, the tests and the end-of-training figures it quotes are the summary's.
+    for row in section(after, "Final return per method").splitlines():
+        if row.startswith("| Morph"):
+            cells = [c.strip() for c in row.strip("|").split("|")]
+            assert f"| {cells[3]} | {cells[4]} |" in report
+    rows = [r for r in section(after, "Comparisons").splitlines() if r.startswith("| Morph")]
+    assert len(rows) == 2
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert f"| {cells[3]} | {cells[5]} | {cells[8]} | {cells[10]} | yes |" in report
+        assert float(cells[6]) < 0.05  # holds: its Holm-corrected Welch p, a family of one
+    for r in end_of_training(results):
+        assert f"{r['length']:,.0f}" in report and f"{r['per_step']:.2f}" in report
