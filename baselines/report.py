@@ -300,7 +300,7 @@ def _design_lines(results: StudyResults, spaces: dict[str, Any]) -> list[str]:
             continue
         names = list(dict.fromkeys(p for _, p in cell))
         seeds = [cell[(m, names[0])]["seeds"] for m in methods]
-        head = " | ".join(f"{m} ({n} seeds)" for m, n in zip(methods, seeds))
+        head = " | ".join(f"{m} ({n} seed{'s' * (n != 1)})" for m, n in zip(methods, seeds))
         lines += [
             f"{env}:",
             "",
