@@ -242,7 +242,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     _add_executor_arguments(sr, what="runs")
     sr.add_argument(
-        "--dry-run", action="store_true", help="check the spec and show the runs; run nothing"
+        "--dry-run",
+        action="store_true",
+        help="check the spec (and --restore's export) and show the runs; run nothing",
     )
     sp = study.add_parser(
         "report",
@@ -372,11 +374,20 @@ def _study(args: argparse.Namespace, command: list[str]) -> int:
             print(f"baselines study run: error: {err}", file=sys.stderr)
             return 2
         runs = study.plan(spec, args.out)
+        copied: set[str] = set()
+        if args.restore is not None:
+            try:
+                copied = {r.name for r in study.restorable(spec, args.out, args.restore)}
+            except ValueError as err:
+                print(f"baselines study run: error: {err}", file=sys.stderr)
+                return 2
         for r in runs:
             after = f"  (after {r.source})" if r.source else ""
+            after += "  (restored, finished)" if r.name in copied else ""
             print(f"{r.name:<48} {r.steps:>12,} steps{after}")
         total = sum(r.steps for r in runs)
-        print(f"{len(runs)} runs, {total:,} training steps in all; the spec is valid")
+        restored = f"; {len(copied)} to copy from {args.restore}" if args.restore else ""
+        print(f"{len(runs)} runs, {total:,} training steps in all{restored}; the spec is valid")
         return 0
     return _study_run(args, command)
 

@@ -298,6 +298,20 @@ def _spec_changes(state: dict[str, Any], spec: StudySpec) -> list[str]:
     return sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
 
 
+def restorable(spec: StudySpec, out: str, source: str) -> list[PlannedRun]:
+    """The runs that ``--restore source`` would copy into the study directory ``out``: those
+    ``source`` holds finished and ``out`` does not (none where ``source`` is this study's
+    registered spec's folder with no export yet).
+
+    Raises:
+        RunDirError: If ``source`` is not an export of this study, or ``out`` holds an
+            unfinished run that ``source`` has finished (checked whole, before any copy).
+    """
+    if _nothing_exported(source, spec):
+        return []
+    return _restorable(source, spec, plan(spec, out))
+
+
 def _nothing_exported(source: str, spec: StudySpec) -> bool:
     """Whether ``source`` holds this study's spec and no export yet: a registered study's
     folder before its first export, where --restore has nothing to copy (so that one command
@@ -316,6 +330,12 @@ def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[Pl
     """The runs of ``runs`` that the exported study ``source`` holds finished and ``out`` does
     not: checked whole before anything is copied."""
     exported = StudyDir(source)
+    if not os.path.isfile(exported.file(STUDY)) and os.path.isfile(exported.file(STUDY_SPEC)):
+        raise RunDirError(
+            f"--restore {source} holds the spec of another study and no export (no {STUDY}); "
+            "give this study's folder, or the one `baselines study report DIR --export FOLDER` "
+            "wrote"
+        )
     if not os.path.isfile(exported.file(STUDY)):
         raise RunDirError(
             f"--restore {source} is not an exported study (no {STUDY}); give the folder that "

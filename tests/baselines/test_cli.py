@@ -194,6 +194,15 @@ def test_the_study_command_runs_resumes_and_checks_specs(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "21 runs, 27,000,000 training steps" in text and "the spec is valid" in text
     assert not (tmp_path / "x").exists()
+    # With --restore, the dry run checks the export and says which runs it would copy.
+    export = os.path.dirname(committed)
+    args = ["study", "run", committed, "--out", str(tmp_path / "x"), "--dry-run"]
+    assert cli.main(args + ["--restore", export]) == 0
+    text = capsys.readouterr().out
+    assert text.count("(restored, finished)") == 21 and f"21 to copy from {export}" in text
+    assert cli.main(args + ["--restore", str(tmp_path)]) == 2
+    assert "is not an exported study" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
     bad = write(tmp_path / "bad.toml", "envs = ['MorphHopper-v0']\ntimesteps = -1\n[methods]\n")
     assert cli.main(["study", "run", bad, "--out", str(tmp_path / "y")]) == 2
     assert "bad.toml:2: timesteps = -1 must be a positive" in capsys.readouterr().err

@@ -221,7 +221,7 @@ def test_a_study_continues_from_its_export_on_a_machine_without_its_run_director
     registered = tmp_path / "registered"
     registered.mkdir()
     write(registered / "spec.toml", text.replace("timesteps = 4096", "timesteps = 8192"))
-    with pytest.raises(RunDirError, match="is not an exported study"):
+    with pytest.raises(RunDirError, match="holds the spec of another study and no export"):
         again(spec, str(registered))
     other = write(tmp_path / "other.toml", text.replace("timesteps = 4096", "timesteps = 8192"))
     with pytest.raises(RunDirError, match=r"different study \(the specs differ in \['timesteps'\]"):
