@@ -464,3 +464,32 @@ def test_the_secondary_report_is_made_again_and_its_readme_quotes_it():
         assert float(cells[6]) < 0.05  # holds: its Holm-corrected Welch p, a family of one
     for r in end_of_training(results):
         assert f"{r['length']:,.0f}" in report and f"{r['per_step']:.2f}" in report
+
+
+def test_the_searches_report_quotes_the_summaries_of_the_studies_it_sets_side_by_side():
+    from baselines.report import methods_table
+
+    def rows(folder):
+        results = load_results(folder)
+        assert not results.damaged
+        table = methods_table(statistics(results))
+        out = {}
+        for row in table.splitlines():
+            if row.startswith("| MorphHopper-v0 |"):
+                cells = [c.strip() for c in row.strip("|").split("|")]
+                out[cells[1]] = cells
+        return results, out
+
+    with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
+        text = f.read()
+    report = text.split("## Report: the searches")[1].split("\n## ")[0]
+    paper = report.split("### At the paper's budgets")[1].split("\n### ")[0]
+    _, primary = rows(CONFIRM)
+    searches, found = rows(os.path.join(CONFIRM, "searches-paper"))
+    assert len(searches.results) == len(searches.runs) == 6
+    quoted = {"codesign": primary["codesign"], "default": primary["default"], **found}
+    assert sorted(quoted) == ["bayesopt", "codesign", "default", "random"]
+    for method, cells in quoted.items():
+        # The mean with its interval, and the steps used per run: the summary's cells.
+        line = next(r for r in paper.splitlines() if r.startswith(f"| `{method}`"))
+        assert f"| {cells[3]} | {cells[5]} |" in line
