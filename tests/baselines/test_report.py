@@ -483,13 +483,17 @@ def test_the_searches_report_quotes_the_summaries_of_the_studies_it_sets_side_by
     with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
         text = f.read()
     report = text.split("## Report: the searches")[1].split("\n## ")[0]
-    paper = report.split("### At the paper's budgets")[1].split("\n### ")[0]
     _, primary = rows(CONFIRM)
-    searches, found = rows(os.path.join(CONFIRM, "searches-paper"))
-    assert len(searches.results) == len(searches.runs) == 6
-    quoted = {"codesign": primary["codesign"], "default": primary["default"], **found}
-    assert sorted(quoted) == ["bayesopt", "codesign", "default", "random"]
-    for method, cells in quoted.items():
-        # The mean with its interval, and the steps used per run: the summary's cells.
-        line = next(r for r in paper.splitlines() if r.startswith(f"| `{method}`"))
-        assert f"| {cells[3]} | {cells[5]} |" in line
+    for title, folder in (
+        ("At the paper's budgets", "searches-paper"),
+        ("With trials of 300k steps", "searches-long"),
+    ):
+        part = report.split(f"### {title}")[1].split("\n### ")[0]
+        searches, found = rows(os.path.join(CONFIRM, folder))
+        assert len(searches.results) == len(searches.runs) == 6
+        quoted = {"codesign": primary["codesign"], "default": primary["default"], **found}
+        assert sorted(quoted) == ["bayesopt", "codesign", "default", "random"]
+        for method, cells in quoted.items():
+            # The mean with its interval, and the steps used per run: the summary's cells.
+            line = next(r for r in part.splitlines() if r.startswith(f"| `{method}`"))
+            assert f"| {cells[3]} | {cells[5]} |" in line
