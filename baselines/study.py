@@ -214,14 +214,12 @@ def run_study(
             f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
         )
     runs = plan(spec, out, command)
-    if restore is not None and _nothing_exported(restore, spec):
-        restore = None  # the registered spec's own folder, before its first export
     restored = _restorable(restore, spec, runs) if restore is not None else []
     executor = executor if executor is not None else LocalExecutor(1)
     capacity = max(1, int(getattr(executor, "workers", 1)))
     with study.locked():
         study.create(text)
-        saved = _restore(restore, restored, saved) if restore is not None else saved
+        saved = _restore(restore, restored, saved) if restored else saved
         state = _initial_state(spec, runs, saved)
         by_name = {r.name: r for r in runs}
         status = state["runs"]
@@ -307,8 +305,6 @@ def restorable(spec: StudySpec, out: str, source: str) -> list[PlannedRun]:
         RunDirError: If ``source`` is not an export of this study, or ``out`` holds an
             unfinished run that ``source`` has finished (checked whole, before any copy).
     """
-    if _nothing_exported(source, spec):
-        return []
     return _restorable(source, spec, plan(spec, out))
 
 
@@ -328,7 +324,10 @@ def _nothing_exported(source: str, spec: StudySpec) -> bool:
 
 def _restorable(source: str, spec: StudySpec, runs: list[PlannedRun]) -> list[PlannedRun]:
     """The runs of ``runs`` that the exported study ``source`` holds finished and ``out`` does
-    not: checked whole before anything is copied."""
+    not: checked whole before anything is copied. None where ``source`` is this study's
+    registered folder before its first export."""
+    if _nothing_exported(source, spec):
+        return []
     exported = StudyDir(source)
     if not os.path.isfile(exported.file(STUDY)) and os.path.isfile(exported.file(STUDY_SPEC)):
         raise RunDirError(
