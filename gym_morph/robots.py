@@ -103,6 +103,22 @@ class Robot:
         """Standing height of a design relative to the default design's."""
         return geometry.root_height / self.default_height
 
+    def rest_height(self, design: NDArray[np.float64]) -> float:
+        """Highest the root body's centre can be in the robot's lowest resting pose, in metres.
+
+        The planar robots rest on a knee (the end of the thigh on the ground, the thigh and
+        torso upright above it); the Ant lies on its torso. Health rule v1 scales the lower
+        bound of the healthy height range by this height (``docs/envs.md``, 'Health rules').
+
+        Args:
+            design: A validated design of :attr:`design_space` (float64).
+        """
+        raise NotImplementedError
+
+    def rest_scale(self, design: NDArray[np.float64]) -> float:
+        """:meth:`rest_height` of a design relative to the default design's (1.0 exactly there)."""
+        return self.rest_height(design) / self.rest_height(self.design_space.default)
+
     # Helpers that read reference values from the spec (copies, never views).
     def _body(self, name: str) -> mujoco.MjsBody:
         return self.spec.body(name)
@@ -165,6 +181,13 @@ class _PlanarWalker(Robot):
                 }
             )
         return DesignSpace.scaled(names, default)
+
+    def rest_height(self, design: NDArray[np.float64]) -> float:
+        # Kneeling: the knee (thigh end or leg start, whichever capsule is wider) on the
+        # ground, the thigh upright above it, the hip at the torso's lower end. A tilted thigh
+        # or torso only lowers the torso's centre, so no pose with a knee down is higher.
+        torso_length, _, thigh_length, thigh_radius, _, leg_radius = design[:6].tolist()
+        return max(thigh_radius, leg_radius) + thigh_length + 0.5 * torso_length
 
     def _geometry(self, x: NDArray[np.float64]) -> Geometry:
         default = self.design_space.default
@@ -280,6 +303,11 @@ class Ant(Robot):
         self._ankles = [space.index(f"leg{k}_ankle_length") for k in range(1, 5)]
         self._ankle_reach_default = self._ankle_reach(space.default)
         return space
+
+    def rest_height(self, design: NDArray[np.float64]) -> float:
+        # Lying level on the ground (belly or back): the hip segments and upper legs lie in
+        # the torso's plane, so the widest of the sphere and the capsules holds the centre up.
+        return float(np.max(design[0::2]))
 
     def _ankle_reach(self, x: NDArray[np.float64]) -> float:
         # Depth of the lowest ankle tip below the torso centre when every ankle is at the far

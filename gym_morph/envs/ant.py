@@ -39,8 +39,8 @@ class _AntBatchStep(BatchStep):
         finite = np.isfinite(qpos).all(axis=1) & np.isfinite(g["qvel"]).all(axis=1)
         min_z, max_z = self._healthy_z_range
         height = self._height_above_ground(qpos[:, 0], qpos[:, 2])
-        scale = self._height_scale
-        return finite & (min_z * scale <= height) & (height <= max_z * scale)
+        low, high = min_z * self._z_scale_low, max_z * self._z_scale_high
+        return finite & (low <= height) & (height <= high)
 
     def _v5_obs_parts(self, g: dict[str, NDArray]) -> tuple[NDArray[np.float64], ...]:
         position = g["qpos"]
@@ -190,6 +190,7 @@ class MorphAntEnv(MorphMujocoEnv):
         incline_deg: float = 0.0,
         design_in_obs: bool = True,
         joint_limit_cost_weight: float = 0.0,
+        health_rule: str = "v1",
         frame_skip: int = 5,
         default_camera_config: dict[str, float | int] = DEFAULT_CAMERA_CONFIG,
         forward_reward_weight: float = 1,
@@ -222,7 +223,7 @@ class MorphAntEnv(MorphMujocoEnv):
         min_z, max_z = self._healthy_z_range
         # v5 admits the range's ends ([min, max]); so does this, above the local ground.
         height = self._height_above_ground(state[0], state[2])
-        return bool(min_z * self._height_scale <= height <= max_z * self._height_scale)
+        return bool(min_z * self._z_scale_low <= height <= max_z * self._z_scale_high)
 
     def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         position = self.data.qpos.flatten()

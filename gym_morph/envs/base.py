@@ -26,6 +26,12 @@ from gym_morph.design import DesignLike, DesignSpace
 from gym_morph.envs.design_api import DesignAPI
 from gym_morph.robots import Robot, get_robot
 
+#: The health rules: how the v5 twin's healthy height range scales with the design. ``"v0"``
+#: scales both bounds by the standing height; ``"v1"`` scales the lower bound by the height of
+#: the lowest resting pose (:meth:`gym_morph.robots.Robot.rest_height`), the upper bound by the
+#: standing height. See ``docs/envs.md``, 'Health rules'.
+HEALTH_RULES = ("v1", "v0")
+
 # MuJoCo's warnings of a bad qpos, qvel or qacc (it resets the simulation on each): the counters
 # an env watches to tell a blown-up step (the batched vector envs watch the same ones).
 INSTABILITY_WARNINGS = slice(
@@ -52,11 +58,18 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         incline_deg: float = 0.0,
         design_in_obs: bool = True,
         joint_limit_cost_weight: float = 0.0,
+        health_rule: str = "v1",
         frame_skip: int = 4,
         default_camera_config: dict[str, float | np.ndarray] | None = None,
         **kwargs: Any,
     ) -> None:
         self.robot: Robot = get_robot(self.robot_name)
+        if health_rule not in HEALTH_RULES:
+            raise ValueError(
+                f"health_rule={health_rule!r} is not one of {HEALTH_RULES}: 'v1' (the default, "
+                "of the -v1 ids) or 'v0' (the deprecated rule of the -v0 ids)"
+            )
+        self._health_rule = health_rule
         space = self.robot.design_space
         self._init_design(design)
         if not math.isfinite(incline_deg) or abs(incline_deg) >= 45:
@@ -148,6 +161,21 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         """Height of the root body at the start of an episode (before reset noise), in metres."""
         return self._geometry.root_height
 
+    @property
+    def health_rule(self) -> str:
+        """The health rule, ``"v1"`` or ``"v0"`` (see :data:`HEALTH_RULES`)."""
+        return self._health_rule
+
+    @property
+    def healthy_z_bounds(self) -> tuple[float, float]:
+        """This design's healthy range of the torso's height above the local ground, in metres.
+
+        The v5 twin's ``healthy_z_range`` scaled to the design by the health rule; v5's own at
+        the default design. The ends are excluded (Hopper, Walker) or included (Ant) as in v5.
+        """
+        low, high = self._healthy_z_range
+        return low * self._z_scale_low, high * self._z_scale_high
+
     # ---------------------------------------------------------------------------- internals
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
         spec = make_spec(self.robot, self._incline_deg)
@@ -159,7 +187,13 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
 
     def _set_design_constants(self, design: NDArray[np.float64]) -> None:
         self._design_obs = self.design_space.normalize(design)
-        self._height_scale = self.robot.height_scale(self._geometry)
+        # The upper bound scales with the standing height under both rules; v1's lower bound with
+        # the height of the lowest resting pose, so that no body can rest above it.
+        self._z_scale_high = self.robot.height_scale(self._geometry)
+        if self._health_rule == "v1":
+            self._z_scale_low = self.robot.rest_scale(design)
+        else:
+            self._z_scale_low = self._z_scale_high
         self.init_qpos = self.model.qpos0.copy()
 
     def _apply_design(self, design: NDArray[np.float64]) -> None:
@@ -191,9 +225,9 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         return z - x * self._slope
 
     def _healthy_z(self, z_range: tuple[float, float], z: float, x: float) -> bool:
-        # v5's exclusive range, against the range scaled to this design's height.
+        # v5's exclusive range, against the range scaled to this design by the health rule.
         height = self._height_above_ground(x, z)
-        return z_range[0] * self._height_scale < height < z_range[1] * self._height_scale
+        return z_range[0] * self._z_scale_low < height < z_range[1] * self._z_scale_high
 
     def _joint_limit_count(self) -> int:
         # Roboschool's definition: a joint is at its limit when its angle, normalized to
@@ -309,7 +343,8 @@ class BatchStep:
             setattr(self, name, getattr(first, name))
         # The env tests its truth (``and``); the batch masks with ``&``, which needs a bool.
         self._terminate_when_unhealthy = bool(self._terminate_when_unhealthy)
-        self._height_scale = np.empty(n)
+        self._z_scale_low = np.empty(n)
+        self._z_scale_high = np.empty(n)
         self.init_qpos = np.empty((n, first.model.nq))
         self._design_obs = np.empty((n, first.design_space.dim))
         for i, env in enumerate(envs):
@@ -317,7 +352,8 @@ class BatchStep:
 
     def refresh(self, i: int, env: MorphMujocoEnv) -> None:
         """Read env ``i``'s per-design constants (after its reset, which may switch design)."""
-        self._height_scale[i] = env._height_scale
+        self._z_scale_low[i] = env._z_scale_low
+        self._z_scale_high[i] = env._z_scale_high
         self.init_qpos[i] = env.init_qpos
         self._design_obs[i] = env._design_obs
 
@@ -357,8 +393,7 @@ class BatchStep:
 
     def _healthy_z(self, z_range: tuple[float, float], z: NDArray, x: NDArray) -> NDArray[np.bool_]:
         height = self._height_above_ground(x, z)
-        scale = self._height_scale
-        return (z_range[0] * scale < height) & (height < z_range[1] * scale)
+        return (z_range[0] * self._z_scale_low < height) & (height < z_range[1] * self._z_scale_high)
 
     def _ctrl_cost(self, weight: float, actions: NDArray) -> NDArray:
         # ``-weight * np.sum(np.square(action))`` of each env: a row's sum adds in the order of
