@@ -119,6 +119,36 @@ class Robot:
         """:meth:`rest_height` of a design relative to the default design's (1.0 exactly there)."""
         return self.rest_height(design) / self.rest_height(self.design_space.default)
 
+    def healthy_z_bounds(
+        self,
+        z_range: tuple[float, float],
+        design: NDArray[np.float64],
+        geometry: Geometry,
+        rule: str,
+    ) -> tuple[float, float]:
+        """The healthy range of the torso's height for a design, from the v5 twin's range.
+
+        Rule ``"v0"`` scales both ends by the standing height; ``"v1"`` scales the lower end by
+        :meth:`rest_height` and the upper end by :meth:`_v1_high`. Both give ``z_range`` itself
+        at the default design. The derivation is in ``docs/envs.md``, 'Health rules'.
+
+        Args:
+            z_range: The v5 twin's ``healthy_z_range`` (for the default design).
+            design: The validated design.
+            geometry: Its geometry (:meth:`geometry`).
+            rule: ``"v0"`` or ``"v1"``.
+        """
+        low, high = z_range
+        scale = self.height_scale(geometry)
+        if rule == "v0":
+            return low * scale, high * scale
+        return low * self.rest_scale(design), self._v1_high(high, design, geometry)
+
+    def _v1_high(self, high: float, design: NDArray[np.float64], geometry: Geometry) -> float:
+        # The torso may rise above its standing height by as much, relative to that height,
+        # as the default body's may.
+        return high * self.height_scale(geometry)
+
     # Helpers that read reference values from the spec (copies, never views).
     def _body(self, name: str) -> mujoco.MjsBody:
         return self.spec.body(name)
@@ -308,6 +338,15 @@ class Ant(Robot):
         # Lying level on the ground (belly or back): the hip segments and upper legs lie in
         # the torso's plane, so the widest of the sphere and the capsules holds the centre up.
         return float(np.max(design[0::2]))
+
+    def _v1_high(self, high: float, design: NDArray[np.float64], geometry: Geometry) -> float:
+        # The Ant starts in the air (v5's 0.75 m) and drops onto its feet, so its start height
+        # says little of its size: a short-legged body starts high above the stance it lands
+        # in. The room above the start is the default's (1.0 - 0.75 m) scaled by how high the
+        # body stands on its steepest ankles, so that the same bounce, relative to the body,
+        # ends every body's episode.
+        stance = self._ankle_reach(design) / self._ankle_reach_default
+        return geometry.root_height + (high - self.default_height) * stance
 
     def _ankle_reach(self, x: NDArray[np.float64]) -> float:
         # Depth of the lowest ankle tip below the torso centre when every ankle is at the far

@@ -32,10 +32,10 @@ def hopper_flags():
 
 @pytest.fixture(scope="session")
 def hopper_run(tmp_path_factory):
-    """``(exit code, run directory)`` of a 5120-step ``codesign train`` of MorphHopper-v0."""
+    """``(exit code, run directory)`` of a 5120-step ``codesign train`` of MorphHopper-v1."""
     out = str(tmp_path_factory.mktemp("cli") / "hop")
     code = cli.main(
-        ["train", "MorphHopper-v0", "--timesteps", "5120", "--seed", "0", "--out", out]
+        ["train", "MorphHopper-v1", "--timesteps", "5120", "--seed", "0", "--out", out]
         + HOPPER_FLAGS
     )
     return code, out

@@ -37,10 +37,8 @@ class _AntBatchStep(BatchStep):
         """Which envs are healthy (the env's ``is_healthy``)."""
         qpos = g["qpos"]
         finite = np.isfinite(qpos).all(axis=1) & np.isfinite(g["qvel"]).all(axis=1)
-        min_z, max_z = self._healthy_z_range
         height = self._height_above_ground(qpos[:, 0], qpos[:, 2])
-        low, high = min_z * self._z_scale_low, max_z * self._z_scale_high
-        return finite & (low <= height) & (height <= high)
+        return finite & (self._z_low <= height) & (height <= self._z_high)
 
     def _v5_obs_parts(self, g: dict[str, NDArray]) -> tuple[NDArray[np.float64], ...]:
         position = g["qpos"]
@@ -220,10 +218,9 @@ class MorphAntEnv(MorphMujocoEnv):
         state = self.state_vector()
         if not np.isfinite(state).all():
             return False
-        min_z, max_z = self._healthy_z_range
         # v5 admits the range's ends ([min, max]); so does this, above the local ground.
         height = self._height_above_ground(state[0], state[2])
-        return bool(min_z * self._z_scale_low <= height <= max_z * self._z_scale_high)
+        return bool(self._z_low <= height <= self._z_high)
 
     def _v5_obs_parts(self) -> tuple[NDArray[np.float64], ...]:
         position = self.data.qpos.flatten()

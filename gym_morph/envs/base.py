@@ -173,8 +173,7 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         The v5 twin's ``healthy_z_range`` scaled to the design by the health rule; v5's own at
         the default design. The ends are excluded (Hopper, Walker) or included (Ant) as in v5.
         """
-        low, high = self._healthy_z_range
-        return low * self._z_scale_low, high * self._z_scale_high
+        return self._z_low, self._z_high
 
     # ---------------------------------------------------------------------------- internals
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -187,13 +186,11 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
 
     def _set_design_constants(self, design: NDArray[np.float64]) -> None:
         self._design_obs = self.design_space.normalize(design)
-        # The upper bound scales with the standing height under both rules; v1's lower bound with
-        # the height of the lowest resting pose, so that no body can rest above it.
-        self._z_scale_high = self.robot.height_scale(self._geometry)
-        if self._health_rule == "v1":
-            self._z_scale_low = self.robot.rest_scale(design)
-        else:
-            self._z_scale_low = self._z_scale_high
+        # v1's lower bound scales with the height of the lowest resting pose, so that no body
+        # can rest above it; v0's with the standing height.
+        self._z_low, self._z_high = self.robot.healthy_z_bounds(
+            self._healthy_z_range, design, self._geometry, self._health_rule
+        )
         self.init_qpos = self.model.qpos0.copy()
 
     def _apply_design(self, design: NDArray[np.float64]) -> None:
@@ -224,10 +221,10 @@ class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
         """Height of the point (x, z) above the inclined ground directly below it."""
         return z - x * self._slope
 
-    def _healthy_z(self, z_range: tuple[float, float], z: float, x: float) -> bool:
+    def _healthy_z(self, z: float, x: float) -> bool:
         # v5's exclusive range, against the range scaled to this design by the health rule.
         height = self._height_above_ground(x, z)
-        return z_range[0] * self._z_scale_low < height < z_range[1] * self._z_scale_high
+        return self._z_low < height < self._z_high
 
     def _joint_limit_count(self) -> int:
         # Roboschool's definition: a joint is at its limit when its angle, normalized to
@@ -343,8 +340,8 @@ class BatchStep:
             setattr(self, name, getattr(first, name))
         # The env tests its truth (``and``); the batch masks with ``&``, which needs a bool.
         self._terminate_when_unhealthy = bool(self._terminate_when_unhealthy)
-        self._z_scale_low = np.empty(n)
-        self._z_scale_high = np.empty(n)
+        self._z_low = np.empty(n)
+        self._z_high = np.empty(n)
         self.init_qpos = np.empty((n, first.model.nq))
         self._design_obs = np.empty((n, first.design_space.dim))
         for i, env in enumerate(envs):
@@ -352,8 +349,8 @@ class BatchStep:
 
     def refresh(self, i: int, env: MorphMujocoEnv) -> None:
         """Read env ``i``'s per-design constants (after its reset, which may switch design)."""
-        self._z_scale_low[i] = env._z_scale_low
-        self._z_scale_high[i] = env._z_scale_high
+        self._z_low[i] = env._z_low
+        self._z_high[i] = env._z_high
         self.init_qpos[i] = env.init_qpos
         self._design_obs[i] = env._design_obs
 
@@ -391,9 +388,9 @@ class BatchStep:
     def _height_above_ground(self, x: NDArray, z: NDArray) -> NDArray[np.float64]:
         return z - x * self._slope
 
-    def _healthy_z(self, z_range: tuple[float, float], z: NDArray, x: NDArray) -> NDArray[np.bool_]:
+    def _healthy_z(self, z: NDArray, x: NDArray) -> NDArray[np.bool_]:
         height = self._height_above_ground(x, z)
-        return (z_range[0] * self._z_scale_low < height) & (height < z_range[1] * self._z_scale_high)
+        return (self._z_low < height) & (height < self._z_high)
 
     def _ctrl_cost(self, weight: float, actions: NDArray) -> NDArray:
         # ``-weight * np.sum(np.square(action))`` of each env: a row's sum adds in the order of

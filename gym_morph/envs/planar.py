@@ -24,7 +24,7 @@ class _PlanarBatchStep(BatchStep):
         qpos = g["qpos"]
         x, z, angle = qpos[:, 0], qpos[:, 1], qpos[:, 2]
         min_angle, max_angle = self._healthy_angle_range
-        healthy_z = self._healthy_z(self._healthy_z_range, z, x)
+        healthy_z = self._healthy_z(z, x)
         healthy_angle = (min_angle < angle) & (angle < max_angle)
         return healthy_z & healthy_angle & self._healthy_state(g)
 
@@ -82,7 +82,7 @@ class _PlanarMorphEnv(MorphMujocoEnv):
         """Whether the robot is healthy (v5's rule, with heights scaled to the design)."""
         x, z, angle = self.data.qpos[0:3]
         min_angle, max_angle = self._healthy_angle_range
-        healthy_z = self._healthy_z(self._healthy_z_range, z, x)
+        healthy_z = self._healthy_z(z, x)
         healthy_angle = min_angle < angle < max_angle
         return bool(healthy_z and healthy_angle and self._healthy_state())
 

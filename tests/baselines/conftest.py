@@ -13,19 +13,19 @@ SMALL = ["--n-envs", "2", "--eval-episodes", "2"]
 
 @pytest.fixture(scope="session")
 def baseline_runs(tmp_path_factory):
-    """A ``default`` and a two-trial ``random`` sweep of MorphHopper-v0, made by the command."""
+    """A ``default`` and a two-trial ``random`` sweep of MorphHopper-v1, made by the command."""
     root = tmp_path_factory.mktemp("baselines")
     default = str(root / "default")
     rnd = str(root / "random")
     assert (
-        cli.main(["default", "MorphHopper-v0", "--timesteps", "1024", "--out", default, *SMALL])
+        cli.main(["default", "MorphHopper-v1", "--timesteps", "1024", "--out", default, *SMALL])
         == 0
     )
     assert (
         cli.main(
             [
                 "random",
-                "MorphHopper-v0",
+                "MorphHopper-v1",
                 "--timesteps",
                 "1024",
                 "--design-timesteps",

@@ -45,7 +45,7 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
         cli.main(
             [
                 "bayesopt",
-                "MorphHopper-v0",
+                "MorphHopper-v1",
                 "--timesteps",
                 "1e4",
                 "--design-timesteps",
@@ -88,7 +88,7 @@ def test_the_retrain_command_takes_a_sweep_and_its_own_preset(tmp_path, capsys):
 @pytest.mark.heavy
 def test_the_commands_take_env_kwargs(tmp_path):
     out = str(tmp_path / "default")
-    args = ["default", "MorphHopper-v0", "--timesteps", "1024", "--out", out]
+    args = ["default", "MorphHopper-v1", "--timesteps", "1024", "--out", out]
     small = ["--n-envs", "2", "--eval-episodes", "2", "--stochastic-eval-episodes", "0"]
     assert cli.main([*args, *small, "--env-kwargs", '{"healthy_reward": 0.5}']) == 0
     assert SweepDir(out).env_kwargs() == {"healthy_reward": 0.5}
@@ -102,11 +102,11 @@ def test_the_commands_take_env_kwargs(tmp_path):
 @pytest.mark.heavy
 def test_default_with_a_design_trains_the_learner_on_a_hand_chosen_body(tmp_path, capsys):
     out = tmp_path / "chosen"
-    args = ["default", "MorphHopper-v0", "--timesteps", "1024", "--out", str(out), *SMALL]
+    args = ["default", "MorphHopper-v1", "--timesteps", "1024", "--out", str(out), *SMALL]
     assert cli.main([*args, "--design", "thigh_length=0.5, foot_length=0.3"]) == 0
-    assert "fixed on MorphHopper-v0" in capsys.readouterr().out
+    assert "fixed on MorphHopper-v1" in capsys.readouterr().out
     final = SweepDir(out).final()
-    space = check_design_env("MorphHopper-v0")
+    space = check_design_env("MorphHopper-v1")
     expected = space.as_dict(space.validate({"thigh_length": 0.5, "foot_length": 0.3}))
     assert final.method == "fixed" and final.design == expected  # the others at their default
     trial = SweepDir(out).trial("t000")
@@ -114,20 +114,20 @@ def test_default_with_a_design_trains_the_learner_on_a_hand_chosen_body(tmp_path
     assert trial.config()["method"] == "fixed" and final.timesteps_train == 1024
     # A normalized vector: every parameter in order, -1 the lower bound, +1 the upper.
     u = [0.2, 0, -1, 1, 0, 0, 0.5, 0]
-    args = cli._parser().parse_args(["default", "MorphHopper-v0", "--timesteps", "1", "--out",
+    args = cli._parser().parse_args(["default", "MorphHopper-v1", "--timesteps", "1", "--out",
                                      "x", "--design", "u:" + ",".join(map(str, u))])  # fmt: skip
-    body = cli.design_of(args.design, space, "MorphHopper-v0")
+    body = cli.design_of(args.design, space, "MorphHopper-v1")
     assert np.allclose(body, space.denormalize(u)) and body[2] == space.low[2]
     # What is wrong is said with the env's names and bounds, before anything is made.
     bounds = "thigh_length in [0.225, 0.675] m (default 0.45)"
     for design, words in (
         ("thigh_lenght=0.5", ["unknown design parameter(s) ['thigh_lenght']", bounds]),
         ("thigh_length=0.9", ["thigh_length=0.9 is outside [0.225, 0.675]", bounds]),
-        ("u:0.2,0", ["has 2 value(s); MorphHopper-v0 has 8 parameters", "torso_length, "]),
+        ("u:0.2,0", ["has 2 value(s); MorphHopper-v1 has 8 parameters", "torso_length, "]),
         ("u:0,0,0,0,0,0,0,1.5", ["must lie in [-1, 1]", "foot_radius: u=1.5", bounds]),
     ):
         target = tmp_path / "bad"
-        code = cli.main(["default", "MorphHopper-v0", "--timesteps", "1024", "--out",
+        code = cli.main(["default", "MorphHopper-v1", "--timesteps", "1024", "--out",
                          str(target), "--design", design])  # fmt: skip
         err = capsys.readouterr().err
         assert code == 2 and all(w in err for w in words), err
@@ -139,7 +139,7 @@ def test_default_with_a_design_trains_the_learner_on_a_hand_chosen_body(tmp_path
         ("0,0.5,0", "say what the numbers are: u:0,0.5,0 for normalized values"),
     ):
         with pytest.raises(SystemExit):
-            cli.main(["default", "MorphHopper-v0", "--timesteps", "1024", "--out", "x",
+            cli.main(["default", "MorphHopper-v1", "--timesteps", "1024", "--out", "x",
                       "--design", bad])  # fmt: skip
         assert words in capsys.readouterr().err
 
@@ -167,7 +167,7 @@ def test_fixed_design_commands_offer_only_the_flags_that_apply(capsys):
 def test_a_search_smaller_than_a_rollout_is_refused_before_any_trial(tmp_path, capsys):
     for method, timesteps in (("bayesopt", "10"), ("random", "1000")):
         out = tmp_path / method
-        assert cli.main([method, "MorphHopper-v0", "--timesteps", timesteps, "--out",
+        assert cli.main([method, "MorphHopper-v1", "--timesteps", timesteps, "--out",
                          str(out)]) == 2  # fmt: skip
         err = capsys.readouterr().err
         assert "less than one rollout of the learner (ppo: 2,048 steps)" in err, err
@@ -203,7 +203,7 @@ def test_the_study_command_runs_resumes_and_checks_specs(tmp_path, capsys):
     assert cli.main(args + ["--restore", str(tmp_path)]) == 2
     assert "is not an exported study" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
-    bad = write(tmp_path / "bad.toml", "envs = ['MorphHopper-v0']\ntimesteps = -1\n[methods]\n")
+    bad = write(tmp_path / "bad.toml", "envs = ['MorphHopper-v1']\ntimesteps = -1\n[methods]\n")
     assert cli.main(["study", "run", bad, "--out", str(tmp_path / "y")]) == 2
     assert "bad.toml:2: timesteps = -1 must be a positive" in capsys.readouterr().err
     assert not (tmp_path / "y").exists()

@@ -16,7 +16,7 @@ def test_the_pictures_of_codesign_and_baseline_runs(baseline_runs, toy_codesign_
     runs = load_runs([toy_codesign_run, default, rnd])
     figure = plot(runs, str(root / "fig3.png"))
     assert len(figure.axes) == 2 and os.path.getsize(root / "fig3.png") > 1000
-    spaces = {env: check_design_env(env) for env in ("MorphHopper-v0", TOY_ID)}
+    spaces = {env: check_design_env(env) for env in ("MorphHopper-v1", TOY_ID)}
     figure = plot_designs(runs, spaces, str(root / "designs.png"))
     assert len(figure.axes) == 2  # co-design's env and random search's
     with pytest.raises(ValueError, match="no finished run"):
@@ -60,7 +60,7 @@ def test_the_design_trends_title_sits_above_every_panel_of_a_tall_figure():
     from codesign.envs import check_design_env
 
     # 25 and 8 parameters: 9 rows of panels
-    ant, hopper = check_design_env("MorphAnt-v0"), check_design_env("MorphHopper-v0")
+    ant, hopper = check_design_env("MorphAnt-v1"), check_design_env("MorphHopper-v1")
 
     def trend(space):
         u = np.zeros((2, space.dim))
@@ -69,10 +69,10 @@ def test_the_design_trends_title_sits_above_every_panel_of_a_tall_figure():
 
     figure = plot_design_trends(
         {
-            ("MorphAnt-v0", "codesign"): [trend(ant)],
-            ("MorphHopper-v0", "codesign"): [trend(hopper)],
+            ("MorphAnt-v1", "codesign"): [trend(ant)],
+            ("MorphHopper-v1", "codesign"): [trend(hopper)],
         },
-        {"MorphAnt-v0": ant, "MorphHopper-v0": hopper},
+        {"MorphAnt-v1": ant, "MorphHopper-v1": hopper},
     )
     renderer = figure.canvas.get_renderer()
     bottom = figure._suptitle.get_window_extent(renderer).y0

@@ -14,7 +14,7 @@ from tests.baselines import study_fns
 from tests.baselines.study_fns import write
 
 GOOD = """\
-envs = ["MorphHopper-v0"]
+envs = ["MorphHopper-v1"]
 timesteps = 100_000
 
 [overrides]
@@ -36,7 +36,7 @@ budget = 3
     "old, new, line, words",
     [
         ("[methods.random]", "[methods.grid]", 13, ["unknown method 'grid'", "codesign"]),
-        ('"MorphHopper-v0"', '"NoSuch-v0"', 1, ["envs: unknown env id 'NoSuch-v0'"]),
+        ('"MorphHopper-v1"', '"NoSuch-v0"', 1, ["envs: unknown env id 'NoSuch-v0'"]),
         ("seeds = [0]\n", "", 13, ["[methods.random] has no seeds", "seeds = [0"]),
         ("seeds = [0]\n", "seeds = []\n", 14, ["methods.random.seeds = [] must list seeds"]),
         ("100_000", "0", 2, ["timesteps = 0 must be a positive whole number"]),
@@ -55,19 +55,19 @@ budget = 3
         ("[methods.retrain]", "[methods.retrain]\nbatch = 4", 11, ["unknown key 'batch'"]),
         (
             "[overrides]",
-            '[env_kwargs."MorphHopper-v0"]\nfoo = 1\n\n[overrides]',
+            '[env_kwargs."MorphHopper-v1"]\nfoo = 1\n\n[overrides]',
             4,
             ["refuses env_kwargs={'foo': 1}"],
         ),  # fmt: skip
         (
             "[overrides]",
-            '[env_kwargs."MorphAnt-v0"]\nfoo = 1\n\n[overrides]',
+            '[env_kwargs."MorphAnt-v1"]\nfoo = 1\n\n[overrides]',
             4,
-            ["'MorphAnt-v0' is not in envs"],
+            ["'MorphAnt-v1' is not in envs"],
         ),  # fmt: skip
         (
             "[overrides]",
-            '[env_kwargs."MorphHopper-v0"]\ndesign = [1]\n\n[overrides]',
+            '[env_kwargs."MorphHopper-v1"]\ndesign = [1]\n\n[overrides]',
             4,
             ["cannot set ['design']"],
         ),  # fmt: skip
@@ -119,7 +119,7 @@ def test_a_bad_spec_is_refused_with_the_line_that_is_wrong(tmp_path, old, new, l
 def test_a_good_spec_is_normalized():
     spec = parse_spec(GOOD)
     assert spec.timesteps == 100_000 and spec.preset == "default"
-    assert spec.env_kwargs == {"MorphHopper-v0": {}}
+    assert spec.env_kwargs == {"MorphHopper-v1": {}}
     assert spec.methods["random"] == {
         "seeds": [0], "overrides": {"n_envs": 2}, "budget": 3.0, "trial_fraction": 0.1,
     }  # fmt: skip
@@ -200,7 +200,7 @@ def test_a_spec_of_runs_smaller_than_a_rollout_says_the_smallest_timesteps():
     parse_spec(short.replace("100_000", str(smallest)))  # enough ...
     with pytest.raises(SpecError, match="less than one rollout"):
         parse_spec(short.replace("100_000", str(smallest - 1)))  # ... and the least
-    one = 'envs = ["MorphHopper-v0"]\ntimesteps = 100\n[methods.default]\nseeds = [0]\n'
+    one = 'envs = ["MorphHopper-v1"]\ntimesteps = 100\n[methods.default]\nseeds = [0]\n'
     with pytest.raises(SpecError, match=r"spec.toml:2: timesteps = 100 is less than one rollout "
                        r".*\(ppo: 2048 steps\); use timesteps = 2048 or more"):  # fmt: skip
         parse_spec(one)

@@ -99,7 +99,7 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
 
 
 def test_a_study_refuses_another_spec_and_a_second_process(tmp_path):
-    one = """envs = ["MorphHopper-v0"]\ntimesteps = 4096\n[methods.default]\nseeds = [0]\n"""
+    one = """envs = ["MorphHopper-v1"]\ntimesteps = 4096\n[methods.default]\nseeds = [0]\n"""
     out = str(tmp_path / "study")
     spec = write(tmp_path / "a.toml", one)
     run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
@@ -115,7 +115,7 @@ def test_a_study_refuses_another_spec_and_a_second_process(tmp_path):
     gone.wait()
     lock.write_text(str(gone.pid))
     state = run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
-    assert state["runs"]["MorphHopper-v0__default__s0"]["status"] == "done"
+    assert state["runs"]["MorphHopper-v1__default__s0"]["status"] == "done"
     assert not lock.exists()
     not_a_study = tmp_path / "other"
     not_a_study.mkdir()
@@ -178,7 +178,7 @@ def test_an_interrupted_study_ends_its_runs_before_it_lets_go_of_its_lock(tmp_pa
 def test_restore_from_a_registered_spec_s_folder_with_no_export_yet_runs_the_study(tmp_path):
     # A registration commits each study's spec in a folder of its own, which its export fills
     # later: --restore that folder before the first export has nothing to copy, and runs.
-    text = 'envs = ["MorphHopper-v0"]\ntimesteps = 4096\n[methods.default]\nseeds = [0, 1]\n'
+    text = 'envs = ["MorphHopper-v1"]\ntimesteps = 4096\n[methods.default]\nseeds = [0, 1]\n'
     registered = tmp_path / "registered"
     registered.mkdir()
     spec = write(registered / "spec.toml", text)

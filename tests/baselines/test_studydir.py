@@ -9,7 +9,7 @@ from codesign.rundir import RunDirError
 
 
 def test_run_names_are_folder_names():
-    assert run_name("MorphHopper-v0", "random", 2) == "MorphHopper-v0__random__s2"
+    assert run_name("MorphHopper-v1", "random", 2) == "MorphHopper-v1__random__s2"
     assert run_name("codesign.toy:ToyDesign-v0", "codesign", 3.0) == (
         "codesign.toy_ToyDesign-v0__codesign__s3"
     )

@@ -155,7 +155,7 @@ def test_a_search_of_trials_smaller_than_a_rollout_is_refused_before_any_trial(t
         out = tmp_path / method
         with pytest.raises(ValueError) as err:
             run_baseline(
-                method, "MorphHopper-v0", timesteps, out=str(out), trial_fn=counting_trial,
+                method, "MorphHopper-v1", timesteps, out=str(out), trial_fn=counting_trial,
                 executor=SerialExecutor(), **budgets,
             )  # fmt: skip
         for word in words:

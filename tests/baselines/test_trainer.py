@@ -27,7 +27,7 @@ SMALL = {**TOY, "histogram_every": 0}
 def test_fixed_design_trainer_uses_the_design_and_the_protocol(tmp_path):
     design = {"leg_length": 0.7, "foot_radius": 0.08}
     record = train_fixed_design(
-        "MorphHopper-v0",
+        "MorphHopper-v1",
         design,
         1024,
         seed=3,
@@ -127,7 +127,7 @@ def test_fixed_design_trainer_on_batch_is_the_run_on_dummy():
 
     runs = [
         train_fixed_design(
-            "MorphAnt-v0", {"torso_radius": 0.3}, 1024, seed=2, n_envs=2, eval_episodes=2, vec=vec
+            "MorphAnt-v1", {"torso_radius": 0.3}, 1024, seed=2, n_envs=2, eval_episodes=2, vec=vec
         )
         for vec in ("batch", "dummy")
     ]

@@ -54,7 +54,7 @@ def test_cli_run_writes_every_file(hopper_run, capsys):
         config = json.load(f)
     assert config["seed"] == 0 and config["preset"]["n_envs"] == 2
     assert {"mujoco", "stable_baselines3", "gymnasium"} <= set(config["versions"])
-    assert config["command"][:3] == ["codesign", "train", "MorphHopper-v0"]
+    assert config["command"][:3] == ["codesign", "train", "MorphHopper-v1"]
     rows = read_progress(out)
     assert rows and "design/alive" in rows[-1]
 
@@ -70,7 +70,7 @@ def test_cli_eval_re_evaluates_a_finished_run(hopper_run, capsys):
 def test_existing_run_directory_is_refused_untouched(hopper_run, hopper_flags, capsys):
     _, out = hopper_run
     before = {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
-    code = cli.main(["train", "MorphHopper-v0", "--timesteps", "5120", "--out", out, *hopper_flags])
+    code = cli.main(["train", "MorphHopper-v1", "--timesteps", "5120", "--out", out, *hopper_flags])
     assert code == 2
     assert "already exists" in capsys.readouterr().err
     assert before == {f: os.path.getmtime(os.path.join(out, f)) for f in os.listdir(out)}
@@ -79,11 +79,11 @@ def test_existing_run_directory_is_refused_untouched(hopper_run, hopper_flags, c
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["NoSuchEnv-v0", "--timesteps", "1e4"], ["unknown env id", "MorphHopper-v0"]),
+        (["NoSuchEnv-v0", "--timesteps", "1e4"], ["unknown env id", "MorphHopper-v1"]),
         (["CartPole-v1", "--timesteps", "1e4"], ["no design API"]),
-        (["MorphHopper-v0", "--timesteps", "1000"], ["too small", "at least"]),
-        (["MorphHopper-v0", "--timesteps", "1e5", "--n-envs", "-2"], ["n_envs=-2"]),
-        (["MorphHopper-v0", "--timesteps", "1e5", "--prune-designs", "0"], ["prune_designs=0"]),
+        (["MorphHopper-v1", "--timesteps", "1000"], ["too small", "at least"]),
+        (["MorphHopper-v1", "--timesteps", "1e5", "--n-envs", "-2"], ["n_envs=-2"]),
+        (["MorphHopper-v1", "--timesteps", "1e5", "--prune-designs", "0"], ["prune_designs=0"]),
     ],
 )
 def test_bad_input_is_refused_before_training(tmp_path, capsys, args, words):
@@ -97,7 +97,7 @@ def test_bad_input_is_refused_before_training(tmp_path, capsys, args, words):
 
 def test_bad_timesteps_are_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit):
-        cli.main(["train", "MorphHopper-v0", "--timesteps", "lots", "--out", "x"])
+        cli.main(["train", "MorphHopper-v1", "--timesteps", "lots", "--out", "x"])
     assert "--timesteps must be a number" in capsys.readouterr().err
 
 
@@ -135,7 +135,7 @@ def test_every_preset_field_is_a_flag():
 
     parser = cli._parser()
     args = parser.parse_args(
-        ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", "x", "--n-steps", "128"]
+        ["train", "MorphHopper-v1", "--timesteps", "1e5", "--out", "x", "--n-steps", "128"]
         + ["--learning-rate", "1e-4", "--no-lr-decay", "--net-arch", "[64, 64]"]
         + ["--schedule", '{"warmup": 0.05}', "--histogram-every", "2.5e5", "--init", "default"]
     )
@@ -167,7 +167,7 @@ def test_a_bad_json_flag_shows_an_object_as_its_example(capsys):
         cli.main(
             [
                 "train",
-                "MorphHopper-v0",
+                "MorphHopper-v1",
                 "--timesteps",
                 "1e5",
                 "--out",
@@ -180,7 +180,7 @@ def test_a_bad_json_flag_shows_an_object_as_its_example(capsys):
     assert "argument --algo-kwargs" in err and '{"learning_starts": 1000}' in err
     assert (
         cli.main(
-            ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", "x", "--algo-kwargs", "[1]"]
+            ["train", "MorphHopper-v1", "--timesteps", "1e5", "--out", "x", "--algo-kwargs", "[1]"]
         )
         == 2
     )

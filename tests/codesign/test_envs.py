@@ -44,10 +44,10 @@ def without_wall_time(result):
 
 def test_the_default_is_batch_where_it_can_run_the_env():
     assert VECS["batch"] is MorphVecEnv and DEFAULT_VEC == "auto"
-    assert resolve_vec("MorphAnt-Incline-v0", "auto") == "batch"
+    assert resolve_vec("MorphAnt-Incline-v1", "auto") == "batch"
     assert resolve_vec(TOY_ID, "auto") == "dummy"
     assert resolve_vec(TOY_ID, "subproc") == "subproc"
-    venv = make_vec_env("MorphWalker-v0", 2, seed=0)
+    venv = make_vec_env("MorphWalker-v1", 2, seed=0)
     assert isinstance(venv, MorphVecEnv) and venv.num_envs == 2
     venv.close()
     assert isinstance(make_vec_env(TOY_ID, 2), DummyVecEnv)
@@ -59,9 +59,9 @@ def test_the_default_is_batch_where_it_can_run_the_env():
 
 @pytest.mark.heavy
 def test_codesign_on_batch_is_the_run_on_dummy(tmp_path):
-    dummy = codesign.train("MorphHopper-v0", TOTAL, seed=4, vec="dummy", **TINY)
+    dummy = codesign.train("MorphHopper-v1", TOTAL, seed=4, vec="dummy", **TINY)
     out = str(tmp_path / "batch")
-    argv = ["train", "MorphHopper-v0", "--timesteps", str(TOTAL), "--seed", "4", "--out", out]
+    argv = ["train", "MorphHopper-v1", "--timesteps", str(TOTAL), "--seed", "4", "--out", out]
     argv += ["--vec", "batch"]
     for key, value in TINY.items():
         argv += [f"--{key.replace('_', '-')}", str(value)]
@@ -105,7 +105,7 @@ def test_the_commands_take_env_kwargs_and_refuse_bad_ones(tmp_path, capsys):
     ):
         target = str(tmp_path / "bad")
         code = cli.main(
-            ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", target, "--env-kwargs", bad]
+            ["train", "MorphHopper-v1", "--timesteps", "1e5", "--out", target, "--env-kwargs", bad]
         )
         assert code == 2
         err = capsys.readouterr().err
@@ -113,7 +113,7 @@ def test_the_commands_take_env_kwargs_and_refuse_bad_ones(tmp_path, capsys):
         assert not os.path.exists(target)
     with pytest.raises(SystemExit):
         cli.main(
-            ["train", "MorphHopper-v0", "--timesteps", "1e5", "--out", "x", "--env-kwargs", "[1]"]
+            ["train", "MorphHopper-v1", "--timesteps", "1e5", "--out", "x", "--env-kwargs", "[1]"]
         )
     assert "--env-kwargs must be a JSON object" in capsys.readouterr().err
 
@@ -122,13 +122,13 @@ def test_directories_of_older_versions_mean_no_env_kwargs(tmp_path):
     copy = tmp_path / "legacy"
     shutil.copytree(LEGACY, copy)
     assert RunDir(copy / "codesign_run").env_kwargs() == {}
-    assert check_design_env("MorphHopper-v0", {"healthy_reward": 0.5}).dim == 8
+    assert check_design_env("MorphHopper-v1", {"healthy_reward": 0.5}).dim == 8
 
 
 @pytest.mark.xdist_group("warp")  # on the worker that has compiled Warp's kernels
 @pytest.mark.skipif(not warp_available(), reason='needs pip install "gym-morph[warp]"')
 def test_warp_is_the_batch_on_mujoco_warp():
-    venv = make_vec_env("MorphHopper-v0", 2, vec="warp", seed=0)
+    venv = make_vec_env("MorphHopper-v1", 2, vec="warp", seed=0)
     assert isinstance(venv, MorphVecEnv) and venv._batch.engine == "warp"
     assert venv.reset().shape == (2, venv.observation_space.shape[0])
     venv.close()

@@ -21,7 +21,7 @@ def linear_actor(obs_dim: int, act_dim: int, seed: int = 0):
     return act
 
 
-@pytest.mark.parametrize("env_id", ["MorphHopper-v0", "MorphWalker-v0", "MorphAnt-v0"])
+@pytest.mark.parametrize("env_id", ["MorphHopper-v1", "MorphWalker-v1", "MorphAnt-v1"])
 def test_the_batched_runner_gives_the_single_envs_episodes_bit_for_bit(env_id):
     single = EpisodeRunner(EvalEnv(env_id, KWARGS), 3)
     space = single.envs[0].unwrapped.design_space
@@ -39,14 +39,14 @@ def test_the_batched_runner_gives_the_single_envs_episodes_bit_for_bit(env_id):
     np.testing.assert_array_equal(got[0], expected[0])
     np.testing.assert_array_equal(got[1], expected[1])
     assert got[1].max() <= KWARGS["max_episode_steps"]
-    if env_id != "MorphAnt-v0":  # the Hopper and the Walker fall, each at its own step
+    if env_id != "MorphAnt-v1":  # the Hopper and the Walker fall, each at its own step
         assert len(set(got[1].tolist())) > 1
 
 
 def test_episode_runner_runs_morph_ids_on_the_batched_engine_and_others_on_single_envs():
-    morph = episode_runner(EvalEnv("MorphHopper-v0"), 2)
+    morph = episode_runner(EvalEnv("MorphHopper-v1"), 2)
     toy = episode_runner(EvalEnv(TOY_ID), 2)
-    plain = episode_runner(EvalEnv("MorphHopper-v0").__call__, 2)
+    plain = episode_runner(EvalEnv("MorphHopper-v1").__call__, 2)
     try:
         assert isinstance(morph, BatchedEpisodeRunner) and morph.batch.n == 2
         assert isinstance(toy, EpisodeRunner) and len(toy.envs) == 2
@@ -55,4 +55,4 @@ def test_episode_runner_runs_morph_ids_on_the_batched_engine_and_others_on_singl
         for runner in (morph, toy, plain):
             runner.close()
     with pytest.raises(ValueError, match="eval_envs=0"):
-        BatchedEpisodeRunner("MorphHopper-v0", 0)
+        BatchedEpisodeRunner("MorphHopper-v1", 0)

@@ -109,7 +109,7 @@ def test_every_learner_runs_codesign_on_the_morph_hopper(algo, tmp_path, hopper_
         i = flags.index("--n-steps")
         del flags[i : i + 4]
     out = str(tmp_path / "hop")
-    args = ["train", "MorphHopper-v0", "--timesteps", "5120", "--out", out, "--algo", algo]
+    args = ["train", "MorphHopper-v1", "--timesteps", "5120", "--out", out, "--algo", algo]
     args += ["--algo-kwargs", json.dumps(TINY[algo])] + flags
     assert cli.main(args) == 0, capsys.readouterr().err
     final = RunDir(out).final()
@@ -135,7 +135,7 @@ def test_a_bad_learner_or_a_setting_it_does_not_take_is_refused(capsys):
         resolve_settings("default", algo="sac", algo_kwargs={"learnin_starts": 10})
     with pytest.raises(ValueError, match="design_per_rollout .* sac is off-policy"):
         resolve_settings("paper", algo="sac")
-    args = ["train", "MorphHopper-v0", "--timesteps", "1e4", "--out", "x", "--algo", "dqn"]
+    args = ["train", "MorphHopper-v1", "--timesteps", "1e4", "--out", "x", "--algo", "dqn"]
     assert cli.main(args) == 2
     assert "unknown algo 'dqn'; choose one of" in capsys.readouterr().err
     assert not os.path.exists("x")
@@ -195,13 +195,13 @@ def test_a_recurrent_policy_keeps_one_state_per_env_slot():
     # Episodes in lockstep over 3 envs must give what they give one at a time: a state shared
     # across slots, or one not started anew at each episode, would change the actions.
     s = resolve_settings("default", algo="recurrent_ppo", n_envs=1)
-    space = check_design_env("MorphHopper-v0")
-    model = build_model(make_vec_env("MorphHopper-v0", 1, vec="dummy"), s, space.dim, 0)
+    space = check_design_env("MorphHopper-v1")
+    model = build_model(make_vec_env("MorphHopper-v1", 1, vec="dummy"), s, space.dim, 0)
     designs = [space.default * f for f in (1.0, 0.9, 1.1, 0.95, 1.05)]
     act = policy_actor(model, deterministic=True)
     results = []
     for n in (1, 3):
-        runner = EpisodeRunner(lambda: codesign.envs.make_env("MorphHopper-v0"), n)
+        runner = EpisodeRunner(lambda: codesign.envs.make_env("MorphHopper-v1"), n)
         results.append(runner.run(designs, act, np.random.default_rng(0)))
         runner.close()
     np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-5)

@@ -139,9 +139,9 @@ def test_adam_fused_gives_ppo_the_fused_adam_and_the_fast_preset_uses_it():
     fast, default = get_preset("fast"), get_preset("default")
     assert fast.adam_fused and not default.adam_fused
     assert fast.rollout_size == default.rollout_size == 2048
-    space = check_design_env("MorphHopper-v0")
+    space = check_design_env("MorphHopper-v1")
     for preset, fused in ((fast, True), (default, None)):
-        venv = make_vec_env("MorphHopper-v0", 4, seed=0)
+        venv = make_vec_env("MorphHopper-v1", 4, seed=0)
         model = build_model(venv, preset.replace(n_envs=4), space.dim, 0)
         assert model.policy.optimizer.defaults["fused"] is fused
         assert model.policy.optimizer.defaults["eps"] == preset.adam_eps

@@ -81,7 +81,7 @@ def robot_columns(image):
 
 @pytest.mark.heavy
 def test_the_filmstrip_spreads_its_frames_over_the_episode():
-    env = gym.make("MorphHopper-v0", reset_noise_scale=0.0)
+    env = gym.make("MorphHopper-v1", reset_noise_scale=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     # carried 3 m forward by hand: four frames must show it at four places across the picture
@@ -98,7 +98,7 @@ def test_the_filmstrip_spreads_its_frames_over_the_episode():
 
 
 def test_filmstrip_on_the_incline_shows_the_robot_moving():
-    env = gym.make("MorphAnt-Incline-v0", reset_noise_scale=0.0)
+    env = gym.make("MorphAnt-Incline-v1", reset_noise_scale=0.0)
     env.reset(seed=0)
     u = env.unwrapped
     states = []

@@ -123,14 +123,14 @@ def test_default_design_reproduces_its_v5_twin(env_id):
 
 
 def test_design_in_obs_false_gives_the_v5_observation():
-    morph = gym.make("MorphHopper-v0", design_in_obs=False)
+    morph = gym.make("MorphHopper-v1", design_in_obs=False)
     v5 = gym.make("Hopper-v5")
     assert morph.observation_space.shape == v5.observation_space.shape
     np.testing.assert_array_equal(morph.reset(seed=1)[0], v5.reset(seed=1)[0])
 
 
 def test_design_api():
-    env = gym.make("MorphHopper-v0", design={"leg_length": 0.6})
+    env = gym.make("MorphHopper-v1", design={"leg_length": 0.6})
     u = env.unwrapped
     assert u.design[u.design_space.index("leg_length")] == 0.6
     _, info = env.reset(seed=0)
@@ -151,7 +151,7 @@ def test_design_api():
 
 def test_sampler_draws_a_new_seeded_design_at_every_reset():
     def run():
-        env = gym.make("MorphWalker-v0")
+        env = gym.make("MorphWalker-v1")
         env.unwrapped.set_design_sampler(UniformDesignSampler(env.unwrapped.design_space))
         designs = [env.reset(seed=5)[1]["design"]]
         designs += [env.reset()[1]["design"] for _ in range(4)]
@@ -163,7 +163,7 @@ def test_sampler_draws_a_new_seeded_design_at_every_reset():
 
 
 def test_sampler_facts_are_reported_and_set_design_removes_the_sampler():
-    env = gym.make("MorphHopper-v0")
+    env = gym.make("MorphHopper-v1")
     u = env.unwrapped
     space = u.design_space
 
@@ -187,8 +187,8 @@ def test_sampler_facts_are_reported_and_set_design_removes_the_sampler():
 
 @pytest.mark.heavy
 def test_sb3_subproc_vec_env_reports_each_envs_design():
-    space = space_of("MorphHopper-v0")
-    venv = SubprocVecEnv([lambda: gym.make("gym_morph:MorphHopper-v0") for _ in range(2)])
+    space = space_of("MorphHopper-v1")
+    venv = SubprocVecEnv([lambda: gym.make("gym_morph:MorphHopper-v1") for _ in range(2)])
     try:
         venv.env_method("set_design", space.low, indices=[0])
         venv.env_method("set_design", space.high, indices=[1])
@@ -217,10 +217,10 @@ def test_sb3_subproc_vec_env_reports_each_envs_design():
 
 
 def test_gymnasium_async_vector_env_reports_each_envs_design():
-    space = space_of("MorphAnt-v0")
+    space = space_of("MorphAnt-v1")
     designs = [space.low, space.default, space.high]
     venv = gym.vector.AsyncVectorEnv(
-        [lambda d=d: gym.make("gym_morph:MorphAnt-v0", design=d) for d in designs]
+        [lambda d=d: gym.make("gym_morph:MorphAnt-v1", design=d) for d in designs]
     )
     try:
         _, infos = venv.reset(seed=0)
@@ -249,7 +249,7 @@ def test_incline_health_is_measured_above_the_local_ground():
     # A Walker standing 0.875 m higher than its standing height: too high above level ground
     # (healthy z < 2.0), but at x = 10 m up the 5 degree slope it stands on the local ground.
     rise = 10 * np.tan(np.radians(5))
-    for env_id, healthy in (("MorphWalker-v0", False), ("MorphWalker-Incline-v0", True)):
+    for env_id, healthy in (("MorphWalker-v1", False), ("MorphWalker-Incline-v1", True)):
         u = gym.make(env_id).unwrapped
         u.reset(seed=0)
         qpos = u.init_qpos.copy()
@@ -305,10 +305,10 @@ def test_short_and_tall_designs_are_not_terminated_at_reset(env_id, which):
 )
 def test_bad_designs_are_refused_and_nothing_changes(design, error, words):
     with pytest.raises(error) as info:
-        gym.make("MorphHopper-v0", design=design)
+        gym.make("MorphHopper-v1", design=design)
     for word in words:
         assert word in str(info.value)
-    env = gym.make("MorphHopper-v0")
+    env = gym.make("MorphHopper-v1")
     u = env.unwrapped
     u.set_design(u.design_space.low)
     with pytest.raises(error):
@@ -327,9 +327,9 @@ def test_bad_designs_are_refused_and_nothing_changes(design, error, words):
 
 def test_bad_env_options_are_refused():
     with pytest.raises(ValueError, match="incline_deg"):
-        gym.make("MorphHopper-v0", incline_deg=float("nan"))
+        gym.make("MorphHopper-v1", incline_deg=float("nan"))
     with pytest.raises(ValueError, match="joint_limit_cost_weight"):
-        gym.make("MorphHopper-v0", joint_limit_cost_weight=-1.0)
+        gym.make("MorphHopper-v1", joint_limit_cost_weight=-1.0)
 
 
 @pytest.mark.parametrize("which", ["low", "high", "mixed"])
@@ -357,7 +357,7 @@ def test_extreme_designs_run_1000_random_steps_without_nan(env_id, which):
 
 @pytest.mark.usefixtures("mujoco_log_in_tmp")
 def test_an_unstable_simulation_ends_the_episode_instead_of_raising():
-    env = gym.make("MorphHopper-v0")
+    env = gym.make("MorphHopper-v1")
     env.reset(seed=0)
     env.unwrapped.data.qvel[:] = 1e30  # a blow-up, as an absurd body or timestep would cause
     obs, reward, terminated, truncated, info = env.step(np.ones(3, np.float32))
@@ -368,7 +368,7 @@ def test_an_unstable_simulation_ends_the_episode_instead_of_raising():
 
 
 def test_joint_limit_cost_counts_joints_at_their_limits():
-    env = gym.make("MorphHopper-v0", joint_limit_cost_weight=0.2)
+    env = gym.make("MorphHopper-v1", joint_limit_cost_weight=0.2)
     u = env.unwrapped
     env.reset(seed=0)
     qpos = u.init_qpos.copy()
@@ -378,7 +378,7 @@ def test_joint_limit_cost_counts_joints_at_their_limits():
     _, reward, _, _, info = env.step(np.zeros(3, np.float32))
     assert info["reward_joint_limit"] == pytest.approx(-0.2 * u._joint_limit_count())
     # Off by default: the same joints at their limits cost nothing.
-    default = gym.make("MorphHopper-v0")
+    default = gym.make("MorphHopper-v1")
     obs, _ = default.reset(seed=0)
     assert obs.shape == default.observation_space.shape and np.isfinite(obs).all()
     default.unwrapped.set_state(qpos, np.zeros(u.model.nv))
@@ -387,7 +387,7 @@ def test_joint_limit_cost_counts_joints_at_their_limits():
     assert info["reward_joint_limit"] == 0.0
 
 
-@pytest.mark.parametrize("env_id", ["MorphHopper-v0", "MorphAnt-Incline-v0"])
+@pytest.mark.parametrize("env_id", ["MorphHopper-v1", "MorphAnt-Incline-v1"])
 def test_rgb_render_shows_the_current_body(env_id):
     env = gym.make(env_id, render_mode="rgb_array", width=160, height=120, reset_noise_scale=0.0)
     u = env.unwrapped
@@ -422,7 +422,7 @@ def test_docstring_documents_the_design_space(env_id):
 
 def test_infos_never_share_containers_across_calls():
     # Gymnasium's passive checker warns when infos share objects; design facts hold arrays.
-    env = gym.make("MorphHopper-v0")
+    env = gym.make("MorphHopper-v1")
     space = env.unwrapped.design_space
 
     def sampler(rng):

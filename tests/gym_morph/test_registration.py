@@ -9,25 +9,48 @@ import pytest
 from gymnasium.envs.registration import load_env_creator
 
 import gym_morph
-from gym_morph.registration import INCLINE_DEG, MAX_EPISODE_STEPS, VECTOR_ENTRY_POINTS
+from gym_morph.registration import (
+    DEPRECATED_ENV_IDS,
+    INCLINE_DEG,
+    MAX_EPISODE_STEPS,
+    VECTOR_ENTRY_POINTS,
+)
 from gym_morph.vector import MorphVectorEnv
 
 ENV_IDS = list(gym_morph.ENV_IDS)
 
 
 def test_every_id_is_registered_with_a_time_limit():
-    assert sorted(ENV_IDS) == sorted(
-        f"Morph{r}{s}-v0" for r in ("Hopper", "Walker", "Ant") for s in ("", "-Incline")
-    )
-    for env_id in ENV_IDS:
+    for version, ids in ((1, ENV_IDS), (0, DEPRECATED_ENV_IDS)):
+        assert sorted(ids) == sorted(
+            f"Morph{r}{s}-v{version}" for r in ("Hopper", "Walker", "Ant") for s in ("", "-Incline")
+        )
+    for env_id in [*ENV_IDS, *DEPRECATED_ENV_IDS]:
         assert gym.spec(env_id).max_episode_steps == 1000
+
+
+@pytest.mark.parametrize("env_id", ["MorphHopper-v0", "MorphAnt-Incline-v0"])
+def test_v0_ids_keep_their_rule_and_gymnasium_says_v1_exists(env_id, caplog):
+    # Gymnasium's registry warns whoever makes an id whose newer version is registered.
+    with pytest.warns(DeprecationWarning, match="out of date.*v1"):
+        env = gym.make(env_id)
+    assert env.unwrapped.health_rule == "v0"
+    newer = gym.make(env_id.replace("-v0", "-v1"))
+    assert newer.unwrapped.health_rule == "v1"
+    assert type(env.unwrapped) is type(newer.unwrapped)
+    assert env.unwrapped.incline_deg == newer.unwrapped.incline_deg
+
+
+def test_an_unknown_health_rule_is_refused():
+    with pytest.raises(ValueError, match="health_rule='v2' is not one of"):
+        gym.make("MorphHopper-v1", health_rule="v2")
 
 
 def test_fresh_process_can_make_an_env_by_module_id():
     code = textwrap.dedent(
         """
         import gymnasium as gym
-        env = gym.make("gym_morph:MorphAnt-Incline-v0")
+        env = gym.make("gym_morph:MorphAnt-Incline-v1")
         obs, info = env.reset(seed=0)
         print(obs.shape[0], len(info["design"]))
         """

@@ -22,7 +22,7 @@ def default_run(tmp_path_factory):
     """A tiny Hopper run at the ``default`` preset (only its sizes changed): it records no
     evaluation histograms, only its training episodes."""
     out = str(tmp_path_factory.mktemp("analysis") / "default")
-    codesign.train("MorphHopper-v0", 2560, seed=0, out=out, n_envs=2, n_steps=128,
+    codesign.train("MorphHopper-v1", 2560, seed=0, out=out, n_envs=2, n_steps=128,
                    batch_size=128, eval_episodes=2, stochastic_eval_episodes=2)  # fmt: skip
     assert not os.path.exists(os.path.join(out, HISTOGRAMS))
     return out

@@ -13,7 +13,7 @@ def native_threads():
 
 def test_close_releases_the_batchs_native_threads():
     before = native_threads()
-    venv = MorphVecEnv("MorphWalker-v0", 4, n_threads=3)  # the Walker runs on mujoco.batch
+    venv = MorphVecEnv("MorphWalker-v1", 4, n_threads=3)  # the Walker runs on mujoco.batch
     venv.reset()
     venv.step(np.zeros((4, 6), np.float32))
     assert native_threads() >= before + 2  # the caller and two more

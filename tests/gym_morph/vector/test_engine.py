@@ -13,9 +13,9 @@ from tests.gym_morph.vector.compare import assert_same, reference
 @pytest.mark.parametrize(
     "env_id, engine",
     [
-        ("MorphHopper-v0", _BatchedPhysics),
-        ("MorphWalker-Incline-v0", _BatchedPhysics),
-        ("MorphAnt-v0", _ThreadedPhysics),  # its step reads cfrc_ext: not a state-row field
+        ("MorphHopper-v1", _BatchedPhysics),
+        ("MorphWalker-Incline-v1", _BatchedPhysics),
+        ("MorphAnt-v1", _ThreadedPhysics),  # its step reads cfrc_ext: not a state-row field
     ],
 )
 @pytest.mark.heavy
@@ -51,7 +51,7 @@ def test_envs_handed_out_hold_their_simulation_and_writes_to_them_count(env_id, 
 def test_a_diverging_simulation_ends_its_own_episode_only():
     runs = []
     for blow_up in (False, True):
-        venv = MorphVecEnv("MorphHopper-v0", 3, seed=0, n_threads=2)
+        venv = MorphVecEnv("MorphHopper-v1", 3, seed=0, n_threads=2)
         venv.reset()
         if blow_up:
             venv.get_attr("data", indices=[1])[0].qvel[:] = 1e30
@@ -71,10 +71,10 @@ def test_a_diverging_simulation_ends_its_own_episode_only():
 @pytest.mark.parametrize(
     "args, words",
     [
-        (("Hopper-v5", 2), ["Hopper-v5", "MorphHopper-v0", "DummyVecEnv"]),
-        (("NoSuchEnv-v0", 2), ["NoSuchEnv-v0", "MorphAnt-v0"]),
-        (("MorphHopper-v0", 0), ["n_envs=0"]),
-        (("MorphHopper-v0", 2, None, 0), ["n_threads=0"]),
+        (("Hopper-v5", 2), ["Hopper-v5", "MorphHopper-v1", "DummyVecEnv"]),
+        (("NoSuchEnv-v0", 2), ["NoSuchEnv-v0", "MorphAnt-v1"]),
+        (("MorphHopper-v1", 0), ["n_envs=0"]),
+        (("MorphHopper-v1", 2, None, 0), ["n_threads=0"]),
     ],
 )
 def test_bad_arguments_are_refused(args, words):
@@ -85,6 +85,6 @@ def test_bad_arguments_are_refused(args, words):
 
 
 def test_batchable_and_default_threads():
-    assert batchable("MorphHopper-v0") and batchable("gym_morph:MorphAnt-Incline-v0")
+    assert batchable("MorphHopper-v1") and batchable("gym_morph:MorphAnt-Incline-v1")
     assert not batchable("Hopper-v5") and not batchable("NoSuchEnv-v0")
     assert default_threads(1) == 1 and 1 <= default_threads(64) <= 64

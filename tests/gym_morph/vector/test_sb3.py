@@ -36,8 +36,8 @@ def test_same_with_any_thread_count_and_the_registered_time_limit():
     # Hopper episodes that cannot fall run into the 1000-step limit of the registration.
     kwargs = {"terminate_when_unhealthy": False}
     for n_threads in (1, 3):
-        ref = reference("MorphHopper-v0", 3, **kwargs)
-        new = MorphVecEnv("MorphHopper-v0", 3, n_threads=n_threads, **kwargs)
+        ref = reference("MorphHopper-v1", 3, **kwargs)
+        new = MorphVecEnv("MorphHopper-v1", 3, n_threads=n_threads, **kwargs)
         episodes, truncations, _ = assert_same_runs(ref, new, MAX_EPISODE_STEPS + 5, seed=1)
         assert new.n_threads == n_threads
         new.close()
@@ -47,13 +47,13 @@ def test_same_with_any_thread_count_and_the_registered_time_limit():
 @pytest.mark.parametrize(
     "env_id, kwargs",
     [
-        ("MorphHopper-v0", {"joint_limit_cost_weight": 0.2, "design_in_obs": False}),
+        ("MorphHopper-v1", {"joint_limit_cost_weight": 0.2, "design_in_obs": False}),
         (
-            "MorphWalker-Incline-v0",
+            "MorphWalker-Incline-v1",
             {"exclude_current_positions_from_observation": False, "max_episode_steps": 50},
         ),
         (
-            "MorphAnt-v0",
+            "MorphAnt-v1",
             {
                 "include_cfrc_ext_in_observation": False,
                 "main_body": "torso",
@@ -73,8 +73,8 @@ def test_same_with_other_env_arguments(env_id, kwargs):
 
 
 def test_constructor_seed_and_sb3_api():
-    venv = MorphVecEnv("MorphWalker-v0", 3, seed=5)
-    ref = reference("MorphWalker-v0", 3)
+    venv = MorphVecEnv("MorphWalker-v1", 3, seed=5)
+    ref = reference("MorphWalker-v1", 3)
     ref.seed(5)
     assert_same(ref.reset(), venv.reset())
     assert venv.num_envs == 3 and venv.observation_space == ref.observation_space
@@ -88,14 +88,14 @@ def test_constructor_seed_and_sb3_api():
     np.testing.assert_array_equal(venv.reset_infos[0]["design"], space.default)
     venv.close()
     with pytest.raises(RuntimeError, match="step"):
-        MorphVecEnv("MorphWalker-v0", 2).step(np.zeros((2, 6), np.float32))
+        MorphVecEnv("MorphWalker-v1", 2).step(np.zeros((2, 6), np.float32))
 
 
 @pytest.mark.parametrize(
     "design, error", [({"leg_length": 2.0}, ValueError), ({"shin": 0.3}, KeyError)]
 )
 def test_bad_designs_are_refused_before_any_env_changes(design, error):
-    venv = MorphVecEnv("MorphHopper-v0", 3, seed=0)
+    venv = MorphVecEnv("MorphHopper-v1", 3, seed=0)
     space = venv.get_attr("design_space")[0]
     venv.env_method("set_design", space.low)
     with pytest.raises(error):
@@ -125,7 +125,7 @@ def test_bad_designs_are_refused_before_any_env_changes(design, error):
 @pytest.mark.heavy
 def test_render_tiles_every_envs_frame():
     kwargs = {"render_mode": "rgb_array", "width": 64, "height": 48}
-    venv = MorphVecEnv("MorphHopper-v0", 2, seed=0, **kwargs)
+    venv = MorphVecEnv("MorphHopper-v1", 2, seed=0, **kwargs)
     venv.reset()
     frame = venv.render()
     assert frame.shape == (2 * 48, 64, 3) and frame.std() > 5  # SB3 tiles them

@@ -14,7 +14,7 @@ def pool_threads():
 
 def test_close_releases_the_threads():
     before = pool_threads()  # of other vector envs, if any are left
-    venv = MorphVecEnv("MorphAnt-v0", 4, n_threads=3)
+    venv = MorphVecEnv("MorphAnt-v1", 4, n_threads=3)
     venv.reset()
     for _ in range(5):
         venv.step(np.zeros((4, 8), np.float32))

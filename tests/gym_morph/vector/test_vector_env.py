@@ -24,10 +24,10 @@ def sync_and_batch(env_id, n, **kwargs):
 @pytest.mark.parametrize(
     "env_id, mode",
     [
-        ("MorphHopper-v0", AutoresetMode.NEXT_STEP),
-        ("MorphWalker-Incline-v0", AutoresetMode.SAME_STEP),
-        ("MorphAnt-Incline-v0", AutoresetMode.NEXT_STEP),
-        ("MorphHopper-Incline-v0", AutoresetMode.DISABLED),
+        ("MorphHopper-v1", AutoresetMode.NEXT_STEP),
+        ("MorphWalker-Incline-v1", AutoresetMode.SAME_STEP),
+        ("MorphAnt-Incline-v1", AutoresetMode.NEXT_STEP),
+        ("MorphHopper-Incline-v1", AutoresetMode.DISABLED),
     ],
 )
 def test_gymnasium_vector_entry_point_is_sync_vector_env_exactly(env_id, mode):
@@ -42,7 +42,8 @@ def test_gymnasium_vector_entry_point_is_sync_vector_env_exactly(env_id, mode):
     assert_same(sync.reset(seed=2), batch.reset(seed=2), "reset")
     rng = np.random.default_rng(2)
     ends = 0
-    for t in range(300 if "Ant" not in env_id else 150):
+    # Random actions seldom end a v1 Ant's episode: run it into its time limit.
+    for t in range(1000 if "Ant" in env_id else 300):
         actions = rng.uniform(-1, 1, batch.action_space.shape).astype(np.float32)
         expected, got = sync.step(actions), batch.step(actions)
         assert_same(expected, got, f"step {t}")
@@ -65,10 +66,10 @@ def test_gymnasium_vector_entry_point_is_sync_vector_env_exactly(env_id, mode):
 
 
 def test_make_vec_defaults_to_the_batched_engine():
-    venv = gym.make_vec("MorphHopper-Incline-v0", num_envs=2)
+    venv = gym.make_vec("MorphHopper-Incline-v1", num_envs=2)
     assert isinstance(venv.unwrapped, MorphVectorEnv)
     assert venv.unwrapped.envs[0].incline_deg == gym_morph.registration.INCLINE_DEG
-    assert venv.spec.id == "MorphHopper-Incline-v0"
+    assert venv.spec.id == "MorphHopper-Incline-v1"
     venv.close()
 
 
@@ -97,7 +98,7 @@ import numpy as np
 import gym_morph
 import gym_morph.vector
 
-venv = gym.make_vec("MorphHopper-v0", 2)
+venv = gym.make_vec("MorphHopper-v1", 2)
 obs, _ = venv.reset(seed=0)
 for _ in range(3):
     obs, reward, terminated, truncated, _ = venv.step(np.zeros((2, 3)))

@@ -78,18 +78,18 @@ def test_the_fields_copied_into_each_world_are_all_that_a_design_changes(env_id)
 
 def test_bad_engines_and_devices_are_refused_with_the_fix(monkeypatch):
     with pytest.raises(ValueError, match="engine='gpu' is not an engine.*'mujoco', 'warp'"):
-        MorphVecEnv("MorphHopper-v0", 2, engine="gpu")
+        MorphVecEnv("MorphHopper-v1", 2, engine="gpu")
     with pytest.raises(ValueError, match="device='cpu' is for engine='warp'"):
-        MorphVectorEnv("MorphHopper-v0", 2, device="cpu")
+        MorphVectorEnv("MorphHopper-v1", 2, device="cpu")
     monkeypatch.setattr(warp_physics, "warp_available", lambda: False)
     with pytest.raises(ImportError, match=r'pip install "gym-morph\[warp\]"'):
-        MorphVecEnv("MorphHopper-v0", 2, engine="warp")
+        MorphVecEnv("MorphHopper-v1", 2, engine="warp")
 
 
 @needs_warp
 def test_an_unknown_device_is_refused_with_the_devices_there_are():
     with pytest.raises(ValueError, match="device='cuda:7'.*'cpu'"):
-        MorphVecEnv("MorphHopper-v0", 2, engine="warp", device="cuda:7")
+        MorphVecEnv("MorphHopper-v1", 2, engine="warp", device="cuda:7")
 
 
 def _distances(env_id, n=8, steps=50, seed=0):
@@ -168,8 +168,9 @@ def _policy_returns(env_id, engine, n, steps, seed=0):
 @pytest.mark.heavy
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_episode_returns_of_a_fixed_policy_are_those_of_mujoco(env_id):
-    # 64 envs: Warp's CPU device costs about as much per call for 64 worlds as for 8.
-    n, steps = 64, 60
+    # 64 envs: Warp's CPU device costs about as much per call for 64 worlds as for 8. The Ant's
+    # episodes end later (100 steps for about 48 ends, as 60 give the planar robots).
+    n, steps = 64, (100 if "Ant" in env_id else 60)
     ours = _policy_returns(env_id, "warp", n, steps)
     theirs = _policy_returns(env_id, "mujoco", n, steps)
     a = np.concatenate([r for r in ours.values()])
@@ -203,7 +204,7 @@ def test_returns_over_long_horizons_are_those_of_mujoco(env_id):
 def test_the_same_seed_gives_the_same_run():
     runs = []
     for _ in range(2):
-        venv = MorphVecEnv("MorphWalker-v0", 4, seed=5, engine="warp", device="cpu")
+        venv = MorphVecEnv("MorphWalker-v1", 4, seed=5, engine="warp", device="cpu")
         space = venv.get_attr("design_space")[0]
         venv.env_method("set_design_sampler", UniformDesignSampler(space))
         rng = np.random.default_rng(5)
@@ -217,7 +218,7 @@ def test_the_same_seed_gives_the_same_run():
 
 @needs_warp
 def test_a_diverging_simulation_ends_its_own_episode_only():
-    venv = MorphVecEnv("MorphHopper-v0", 3, seed=0, engine="warp", device="cpu")
+    venv = MorphVecEnv("MorphHopper-v1", 3, seed=0, engine="warp", device="cpu")
     venv.reset()
     venv.get_attr("data", indices=[1])[0].qvel[:] = 1e30
     _, _, dones, infos = venv.step(np.full((3, 3), 0.5, np.float32))
@@ -234,8 +235,8 @@ def test_a_diverging_simulation_ends_its_own_episode_only():
 def test_envs_handed_out_and_envs_left_out_of_a_step_match_mujoco():
     kwargs = {"max_episode_steps": 12}
     # NEXT_STEP autoreset steps only the envs that are not resetting (the engine's ``ids``).
-    ref = MorphVectorEnv("MorphAnt-v0", 3, **kwargs)
-    new = MorphVectorEnv("MorphAnt-v0", 3, engine="warp", device="cpu", **kwargs)
+    ref = MorphVectorEnv("MorphAnt-v1", 3, **kwargs)
+    new = MorphVectorEnv("MorphAnt-v1", 3, engine="warp", device="cpu", **kwargs)
     out = [venv.reset(seed=3)[0] for venv in (ref, new)]
     np.testing.assert_array_equal(*out)
     rng = np.random.default_rng(3)

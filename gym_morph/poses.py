@@ -1,0 +1,206 @@
+"""Poses held by a PD controller: how the health rule treats a body that kneels, sits or lies.
+
+A health rule that scales with the design is part of the reward a design can buy: if a body
+can rest healthy in a pose that ends the default body's episode, it earns the survival reward
+without moving. :func:`hold` puts a Morph env's body into a :class:`Pose`, resting on the
+ground, holds it there with a PD controller on the joints, and counts the steps until the
+episode ends. ``tests/gym_morph/test_poses.py`` checks over the design space that every pose
+that ends the default body's episode ends every body's; ``benchmarks/health_rule.py`` tables
+the steps each pose survives under the v0 and v1 rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from gym_morph.design import DesignLike
+
+#: Lift of the body above the ground when it is placed, in metres: it settles within a step.
+PLACE_CLEARANCE = 1e-3
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A pose of one robot: joint targets, the torso's orientation, a launch.
+
+    Attributes:
+        name: Short name (``kneel135``, ``flipped``, ...).
+        description: What the pose is, in a few words.
+        joints: Joint name -> target angle in degrees; joints not named are held at 0, and
+            targets are clipped to each joint's range.
+        flipped: Start upside down (the torso rotated by 180 degrees about x).
+        launch: Upward speed at the start as a multiple of ``sqrt(2 g h)``, ``h`` the design's
+            standing height: 1 lifts a free body by its own height (a bounce of the same size
+            relative to every body, as Froude similarity scales it).
+    """
+
+    name: str
+    description: str
+    joints: dict[str, float] = field(default_factory=dict)
+    flipped: bool = False
+    launch: float = 0.0
+
+
+def _planar_kneels(prefix: tuple[str, ...]) -> tuple[Pose, ...]:
+    def both(**angles: float) -> dict[str, float]:
+        return {f"{joint}{side}_joint": v for joint, v in angles.items() for side in prefix}
+
+    return (
+        Pose("kneel120", "knee bent 120 degrees, shin near the ground", both(leg=-120.0)),
+        Pose("kneel135", "kneeling, knee bent 135 degrees, shin on the ground", both(leg=-135.0)),
+        Pose("kneel150", "kneeling, knee bent 150 degrees, shin on the ground", both(leg=-150.0)),
+        Pose("sit", "sitting back: hip 45 and knee 135 degrees", both(thigh=-45.0, leg=-135.0)),
+        Pose("fold", "folded at the hip, 150 degrees: falls on its front", both(thigh=-150.0)),
+    )
+
+
+#: The poses of each robot. The default body's episode ends in the kneels beyond 120 degrees,
+#: the sit and the fold (Hopper, Walker) and the launch (Walker, Ant); it survives lying and
+#: flipped (Ant), as in v5.
+POSES: dict[str, tuple[Pose, ...]] = {
+    "Hopper": _planar_kneels(("",)),
+    "Walker": _planar_kneels(("", "_left"))
+    + (
+        Pose(
+            "kneel1",
+            "one knee down (right, 135 degrees), the other leg straight",
+            {"leg_joint": -135.0},
+        ),
+        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
+    ),
+    "Ant": (
+        Pose("tall", "standing on the ankles' steepest angle (70 degrees)"),
+        Pose("low", "standing on the ankles' shallowest angle (30 degrees)"),
+        Pose("flipped", "lying on its back, legs up", flipped=True),
+        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
+    ),
+}
+
+
+def _ant_targets(model: mujoco.MjModel, pose: Pose) -> dict[str, float]:
+    # The Ant's ankle ranges mirror by leg (30..70 or -70..-30 degrees): each pose is given
+    # as a magnitude, the range's own sign applied.
+    if pose.joints:
+        return dict(pose.joints)
+    angle = 70.0 if pose.name == "tall" else 30.0
+    targets = {}
+    for k in range(1, 5):
+        low, high = model.joint(f"ankle_{k}").range
+        targets[f"ankle_{k}"] = math.copysign(angle, low + high)
+    return targets
+
+
+def pose_targets(
+    env: gym.Env, pose: Pose
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Where each actuator's joint lies in qpos and qvel, and its target angle (radians).
+
+    In actuator order (the action's), which is not always the joints' (the Ant's).
+    """
+    model = env.unwrapped.model
+    targets = _ant_targets(model, pose) if env.unwrapped.robot.name == "Ant" else pose.joints
+    joints = [int(model.actuator_trnid[a, 0]) for a in range(model.nu)]
+    unknown = set(targets) - {model.joint(j).name for j in joints}
+    if unknown:
+        raise ValueError(f"pose {pose.name!r} names joints the model lacks: {sorted(unknown)}")
+    angles = []
+    for j in joints:
+        angle = math.radians(targets.get(model.joint(j).name, 0.0))
+        low, high = model.jnt_range[j]
+        angles.append(min(max(angle, low), high))
+    return model.jnt_qposadr[joints], model.jnt_dofadr[joints], np.array(angles)
+
+
+def lowest_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Height of the lowest point of the robot's capsules and spheres (the floor left out)."""
+    lowest = math.inf
+    for g in range(model.ngeom):
+        kind = model.geom_type[g]
+        if kind == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        radius = model.geom_size[g, 0]
+        drop = radius
+        if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            drop += abs(model.geom_size[g, 1] * data.geom_xmat[g, 8])  # half-length x axis z
+        lowest = min(lowest, data.geom_xpos[g, 2] - drop)
+    return lowest
+
+
+def place(env: gym.Env, pose: Pose) -> None:
+    """Put the (reset) env's body into ``pose``, at rest on the ground below it.
+
+    The body keeps its reset position along the ground; the inclined envs' ground below the
+    body is at that position's height.
+    """
+    u = env.unwrapped
+    addresses, _, angles = pose_targets(env, pose)
+    qpos = u.data.qpos.copy()
+    qvel = np.zeros(u.model.nv)
+    qpos[addresses] = angles
+    planar = u.robot.name != "Ant"
+    z = 1 if planar else 2
+    if planar:
+        qpos[2] = 0.0
+    else:
+        qpos[3:7] = (0.0, 1.0, 0.0, 0.0) if pose.flipped else (1.0, 0.0, 0.0, 0.0)
+    u.set_state(qpos, qvel)
+    ground = u.data.qpos[0] * math.tan(math.radians(u.incline_deg))
+    qpos[z] += ground + PLACE_CLEARANCE - lowest_point(u.model, u.data)
+    if pose.launch:
+        qvel[z] = pose.launch * math.sqrt(2.0 * 9.81 * u.standing_height)
+    u.set_state(qpos, qvel)
+
+
+def hold(
+    env_id: str,
+    pose: Pose,
+    design: DesignLike | None = None,
+    steps: int = 1000,
+    seed: int = 0,
+    kp: float | None = None,
+    kd: float | None = None,
+    **env_kwargs: object,
+) -> int:
+    """Steps until the episode of a body held in ``pose`` ends (``steps`` if it never does).
+
+    The action is a PD law on the actuated joints, ``clip(kp (q* - q) - kd dq/dt, -1, 1)`` in
+    the env's normalized action units.
+
+    Args:
+        env_id: A Morph id (``"MorphHopper-v1"``).
+        pose: One of :data:`POSES` for the id's robot.
+        design: The body (default design if omitted).
+        steps: Most steps to hold the pose for (the registered episode is 1000).
+        seed: Seed of the env's reset.
+        kp: Proportional gain, per radian; default 5 for the planar robots and 1 for the Ant,
+            whose light body (density 5) the stiffer gain throws off the ground.
+        kd: Damping gain, per radian per second; default ``kp / 10``.
+        env_kwargs: More keywords for ``gym.make``.
+    """
+    env = gym.make(env_id, design=design, max_episode_steps=steps, **env_kwargs)
+    try:
+        u = env.unwrapped
+        if kp is None:
+            kp = 1.0 if u.robot.name == "Ant" else 5.0
+        if kd is None:
+            kd = kp / 10.0
+        env.reset(seed=seed)
+        place(env, pose)
+        addresses, velocities, angles = pose_targets(env, pose)
+        for t in range(steps):
+            error = angles - u.data.qpos[addresses]
+            action = np.clip(kp * error - kd * u.data.qvel[velocities], -1.0, 1.0)
+            _, _, terminated, truncated, _ = env.step(action.astype(np.float32))
+            if terminated:
+                return t + 1
+            if truncated:
+                break
+        return steps
+    finally:
+        env.close()
