@@ -26,6 +26,20 @@ PLACE_CLEARANCE = 1e-3
 
 
 @dataclass(frozen=True)
+class Held:
+    """How a held pose went.
+
+    Attributes:
+        steps: Steps until the episode ended, or the steps held if it never did.
+        clearance: Median height of the torso above its lower healthy bound over the last 100
+            steps held, in metres (negative: below it).
+    """
+
+    steps: int
+    clearance: float
+
+
+@dataclass(frozen=True)
 class Pose:
     """A pose of one robot: joint targets, the torso's orientation, a launch.
 
@@ -158,7 +172,7 @@ def place(env: gym.Env, pose: Pose) -> None:
 
 
 def hold(
-    env_id: str,
+    env_id: str | gym.Env,
     pose: Pose,
     design: DesignLike | None = None,
     steps: int = 1000,
@@ -166,14 +180,15 @@ def hold(
     kp: float | None = None,
     kd: float | None = None,
     **env_kwargs: object,
-) -> int:
-    """Steps until the episode of a body held in ``pose`` ends (``steps`` if it never does).
+) -> Held:
+    """How long the episode of a body held in ``pose`` lasts, and how high its torso rests.
 
     The action is a PD law on the actuated joints, ``clip(kp (q* - q) - kd dq/dt, -1, 1)`` in
     the env's normalized action units.
 
     Args:
-        env_id: A Morph id (``"MorphHopper-v1"``).
+        env_id: A Morph id (``"MorphHopper-v1"``), or an env made from one (its time limit and
+            arguments are kept, ``design`` is set on it, ``steps`` still bounds the hold).
         pose: One of :data:`POSES` for the id's robot.
         design: The body (default design if omitted).
         steps: Most steps to hold the pose for (the registered episode is 1000).
@@ -183,7 +198,12 @@ def hold(
         kd: Damping gain, per radian per second; default ``kp / 10``.
         env_kwargs: More keywords for ``gym.make``.
     """
-    env = gym.make(env_id, design=design, max_episode_steps=steps, **env_kwargs)
+    if isinstance(env_id, gym.Env):
+        env = env_id
+        space = env.unwrapped.design_space
+        env.unwrapped.set_design(space.default if design is None else design)
+    else:
+        env = gym.make(env_id, design=design, max_episode_steps=steps, **env_kwargs)
     try:
         u = env.unwrapped
         if kp is None:
@@ -193,14 +213,19 @@ def hold(
         env.reset(seed=seed)
         place(env, pose)
         addresses, velocities, angles = pose_targets(env, pose)
+        z = 1 if u.robot.name != "Ant" else 2
+        low = u.healthy_z_bounds[0]
+        clearances: list[float] = []
+        held = steps
         for t in range(steps):
             error = angles - u.data.qpos[addresses]
             action = np.clip(kp * error - kd * u.data.qvel[velocities], -1.0, 1.0)
             _, _, terminated, truncated, _ = env.step(action.astype(np.float32))
-            if terminated:
-                return t + 1
-            if truncated:
+            clearances.append(u._height_above_ground(u.data.qpos[0], u.data.qpos[z]) - low)
+            if terminated or truncated:
+                held = t + 1 if terminated else steps
                 break
-        return steps
+        return Held(held, float(np.median(clearances[-100:])))
     finally:
-        env.close()
+        if env is not env_id:
+            env.close()
