@@ -36,9 +36,9 @@ $(VENV)/.installed-dev: $(VENV)/.installed
 	$(PIP) install --quiet -e ".[dev]"
 	touch $@
 
-# `make demo`: co-design of MorphHopper-v0 on a small budget, with a progress bar and a summary.
+# `make demo`: co-design of MorphHopper-v1 on a small budget, with a progress bar and a summary.
 demo: $(VENV)/.installed
-	$(PY) -m codesign.cli train MorphHopper-v0 --out $(DEMO_OUT) --pictures $(DEMO_ARGS)
+	$(PY) -m codesign.cli train MorphHopper-v1 --out $(DEMO_OUT) --pictures $(DEMO_ARGS)
 	mkdir -p runs && ln -sfn $(abspath $(DEMO_OUT)) runs/demo  # the notebook's default RUN_DIR
 
 # `make tour`: no learning; every Morph env with random bodies and random actions.

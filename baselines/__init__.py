@@ -5,7 +5,7 @@ co-design method's presets, policy and evaluation protocol (imported from ``code
 local processes or a Ray cluster::
 
     from baselines import run_baseline
-    final = run_baseline("random", "MorphHopper-v0", timesteps=2_000_000, seed=0, out="runs/rnd")
+    final = run_baseline("random", "MorphHopper-v1", timesteps=2_000_000, seed=0, out="runs/rnd")
 
 Also: :func:`retrain` (the learner from scratch on the design another run found), comparisons
 of runs (:mod:`baselines.compare`, :mod:`baselines.plots`) and studies (many runs from a TOML

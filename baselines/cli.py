@@ -53,7 +53,7 @@ from gym_morph import DesignSpace
 STUDY_HELP = """\
 A study spec is TOML:
 
-  envs = ["MorphHopper-v0"]
+  envs = ["MorphHopper-v1"]
   timesteps = 1_000_000            # T
   preset = "default"               # optional
   order = "seed"                   # optional: whole seeds one after another (default "budget":
@@ -61,7 +61,7 @@ A study spec is TOML:
   hypotheses = ["codesign > default"]  # optional: the pre-registered comparisons, the report's
                                    # only ones, Holm-corrected over each env's
   [overrides]                      # optional: preset fields of every run
-  [env_kwargs."MorphHopper-v0"]    # optional: env keywords, e.g. healthy_reward = 0.5
+  [env_kwargs."MorphHopper-v1"]    # optional: env keywords, e.g. healthy_reward = 0.5
   [methods.codesign]
   seeds = [0, 1, 2]
   [methods.default]

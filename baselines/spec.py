@@ -2,15 +2,15 @@
 
 A study is written as a TOML spec (read with the standard library's ``tomllib``)::
 
-    description = "MorphHopper-v0 at 1M steps"   # optional, shown in the report
-    envs = ["MorphHopper-v0"]
+    description = "MorphHopper-v1 at 1M steps"   # optional, shown in the report
+    envs = ["MorphHopper-v1"]
     timesteps = 1_000_000          # T: the training budget of a co-design run
     preset = "default"             # optional (the default preset)
 
     [overrides]                    # optional: preset fields for every run
     eval_episodes = 100
 
-    [env_kwargs."MorphHopper-v0"]  # optional: env keywords of every run of that env
+    [env_kwargs."MorphHopper-v1"]  # optional: env keywords of every run of that env
     healthy_reward = 0.5
 
     order = "budget"               # optional: the runs' order, "budget" (the longest first) or
@@ -236,7 +236,7 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
     if isinstance(envs, str):
         envs = [envs]
     if not isinstance(envs, list) or not envs or not all(isinstance(e, str) for e in envs):
-        raise check.fail(("envs",), f'envs = {envs!r} must list env ids: envs = ["MorphHopper-v0"]')
+        raise check.fail(("envs",), f'envs = {envs!r} must list env ids: envs = ["MorphHopper-v1"]')
     if len(set(envs)) != len(envs):
         raise check.fail(("envs",), f"envs = {envs!r} names an env twice")
     timesteps = _whole(data["timesteps"])
@@ -310,7 +310,7 @@ def _check_hypotheses(
 def _check_env_kwargs(check: _Checker, table: Any, envs: list[str]) -> dict[str, dict]:
     if not isinstance(table, dict):
         raise check.fail(
-            ("env_kwargs",), 'env_kwargs must be a table per env: [env_kwargs."MorphHopper-v0"]'
+            ("env_kwargs",), 'env_kwargs must be a table per env: [env_kwargs."MorphHopper-v1"]'
         )
     for env in table:
         if env not in envs:

@@ -5,9 +5,9 @@ Reinforcement Learning* (ICRA 2019), as a Stable-Baselines3 callback around PPO 
 or sb3-contrib learner::
 
     import codesign
-    result = codesign.train("MorphHopper-v0", total_timesteps=2_000_000, seed=0, out="runs/hop")
+    result = codesign.train("MorphHopper-v1", total_timesteps=2_000_000, seed=0, out="runs/hop")
     result.design, result.return_mean
-    codesign.train("MorphHopper-v0", 300_000, algo="tqc", out="runs/hop-tqc")
+    codesign.train("MorphHopper-v1", 300_000, algo="tqc", out="runs/hop-tqc")
 
 One module per concept:
 

@@ -195,7 +195,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="co-design a robot's body and its policy")
-    t.add_argument("env_id", help="e.g. MorphHopper-v0")
+    t.add_argument("env_id", help="e.g. MorphHopper-v1")
     t.add_argument("--timesteps", type=_timesteps, required=True, help="training steps, e.g. 2e6")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")

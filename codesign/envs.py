@@ -82,7 +82,7 @@ def check_design_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -
         if missing:
             raise ValueError(
                 f"{env_id} has no design API (missing {missing}): co-design needs an env whose "
-                "body is a design parameter, such as MorphHopper-v0"
+                "body is a design parameter, such as MorphHopper-v1"
             )
         return u.design_space
     finally:

@@ -1,12 +1,13 @@
 """gym-morph: MuJoCo locomotion envs whose robot bodies are design parameters.
 
-``import gym_morph`` registers ``MorphHopper-v0``, ``MorphWalker-v0``, ``MorphAnt-v0`` and their
-``-Incline-v0`` variants (a 5 degree slope rising along +x)::
+``import gym_morph`` registers ``MorphHopper-v1``, ``MorphWalker-v1``, ``MorphAnt-v1`` and their
+``-Incline-v1`` variants (a 5 degree slope rising along +x), and the deprecated v0 ids, whose
+health rule lets some bodies kneel healthy (kept so that records made on them reproduce)::
 
     import gymnasium as gym
     import gym_morph
 
-    env = gym.make("MorphHopper-v0", design={"leg_length": 0.6})
+    env = gym.make("MorphHopper-v1", design={"leg_length": 0.6})
     env.unwrapped.design_space   # names, default, bounds
 
 :mod:`gym_morph.vector` steps a batch of them per call: ``MorphVectorEnv`` (Gymnasium, each id's

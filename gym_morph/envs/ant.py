@@ -161,13 +161,20 @@ class MorphAntEnv(MorphMujocoEnv):
 
     ## Episode End
     Terminated when unhealthy (if ``terminate_when_unhealthy``): a non-finite state, or the torso
-    height above the local ground outside ``healthy_z_range`` scaled by the design's starting
-    height over the default's (0.75 m); or when the simulation goes unstable
-    (``info["sim_unstable"]``). Truncated at 1000 steps by the registration.
+    height above the local ground outside ``healthy_z_range`` scaled to the design
+    (``healthy_z_bounds``); or when the simulation goes unstable (``info["sim_unstable"]``).
+    Under ``health_rule="v1"`` (the -v1 ids) the lower end scales by the height of the body
+    lying on the ground (its widest radius over the default's 0.25 m), so that no body is ended
+    by lying as the default body is not, and the upper end is the start height plus the
+    default's 0.25 m of room above its start, scaled by how high the body stands on its
+    steepest ankles; under ``"v0"`` (the -v0 ids) both ends scale by the start height over the
+    default's (0.75 m). Derivation: ``docs/envs.md``, 'Health rules'. Truncated at 1000 steps
+    by the registration.
 
     ## Arguments
-    ``design``, ``incline_deg``, ``design_in_obs``, ``joint_limit_cost_weight`` as MorphHopper,
-    and every ``Ant-v5`` argument with its v5 default: ``frame_skip``,
+    ``design``, ``incline_deg``, ``design_in_obs``, ``joint_limit_cost_weight``,
+    ``health_rule`` as MorphHopper, and every ``Ant-v5`` argument with its v5 default:
+    ``frame_skip``,
     ``default_camera_config``, ``forward_reward_weight``, ``ctrl_cost_weight``,
     ``contact_cost_weight``, ``healthy_reward``, ``main_body``, ``terminate_when_unhealthy``,
     ``healthy_z_range`` (for the default design), ``contact_force_range``,
@@ -175,8 +182,10 @@ class MorphAntEnv(MorphMujocoEnv):
     ``include_cfrc_ext_in_observation``, plus ``MujocoEnv``'s rendering arguments.
 
     ## Version History
-    - v0: initial version, on the physics and reward of Ant-v5. Since gym-morph 0.2 the start
-      height also keeps the ankles' clearance (the default design is unchanged).
+    - v1: the height bounds scale with the body lying (lower) and standing on its ankles
+      (upper) instead of its start height; the same as v0 at the default design.
+    - v0 (deprecated): initial version, on the physics and reward of Ant-v5. Since gym-morph
+      0.2 the start height also keeps the ankles' clearance (the default design is unchanged).
     """
 
     robot_name = "Ant"

@@ -187,22 +187,29 @@ class MorphHopperEnv(_PlanarMorphEnv):
 
     ## Episode End
     Terminated when unhealthy (if ``terminate_when_unhealthy``): state[2:] outside
-    ``healthy_state_range``, torso height above the local ground outside ``healthy_z_range``
-    scaled by the design's standing height over the default's (1.25 m), or torso angle outside
+    ``healthy_state_range``, torso height above the local ground below ``healthy_z_range``'s
+    lower end scaled to the design (``healthy_z_bounds``), or torso angle outside
     ``healthy_angle_range``; or when the simulation goes unstable (``info["sim_unstable"]``).
-    Truncated at 1000 steps by the registration's ``TimeLimit``.
+    Under ``health_rule="v1"`` (the -v1 ids) the lower end scales by the torso's height when
+    kneeling, ``max(thigh_radius, leg_radius) + thigh_length + torso_length / 2`` over the
+    default's 0.7 m, so that no body can kneel healthy; under ``"v0"`` (the deprecated -v0 ids)
+    by the standing height over the default's 1.25 m. Derivation: ``docs/envs.md``, 'Health
+    rules'. Truncated at 1000 steps by the registration's ``TimeLimit``.
 
     ## Arguments
     ``design`` (array or dict name -> value; default design if omitted), ``incline_deg``
     (0; the ``-Incline`` ids use 5: a floor rising along +x), ``design_in_obs`` (True),
-    ``joint_limit_cost_weight`` (0.0), and every ``Hopper-v5`` argument with its v5 default:
+    ``joint_limit_cost_weight`` (0.0), ``health_rule`` (``"v1"``; the -v0 ids give ``"v0"``),
+    and every ``Hopper-v5`` argument with its v5 default:
     ``frame_skip``, ``default_camera_config``, ``forward_reward_weight``, ``ctrl_cost_weight``,
     ``healthy_reward``, ``terminate_when_unhealthy``, ``healthy_state_range``,
     ``healthy_z_range`` (for the default design), ``healthy_angle_range``, ``reset_noise_scale``,
     ``exclude_current_positions_from_observation``, plus ``MujocoEnv``'s rendering arguments.
 
     ## Version History
-    - v0: initial version, on the physics and reward of Hopper-v5.
+    - v1: the lower height bound scales with the body's kneeling height, not its standing
+      height (v0 let a short-shinned body kneel healthy); the same as v0 at the default design.
+    - v0 (deprecated): initial version, on the physics and reward of Hopper-v5.
     """
 
     robot_name = "Hopper"
@@ -282,20 +289,26 @@ class MorphWalkerEnv(_PlanarMorphEnv):
 
     ## Episode End
     Terminated when unhealthy (if ``terminate_when_unhealthy``): torso height above the local
-    ground outside ``healthy_z_range`` scaled by the design's standing height over the default's
-    (1.25 m), or torso angle outside ``healthy_angle_range``; or when the simulation goes
-    unstable (``info["sim_unstable"]``). Truncated at 1000 steps by the registration.
+    ground outside ``healthy_z_range`` scaled to the design (``healthy_z_bounds``), or torso
+    angle outside ``healthy_angle_range``; or when the simulation goes unstable
+    (``info["sim_unstable"]``). The upper end scales by the standing height over the default's
+    (1.25 m); the lower end, under ``health_rule="v1"`` (the -v1 ids), by the kneeling height
+    over the default's (0.7 m), as MorphHopper's, and under ``"v0"`` by the standing height.
+    Truncated at 1000 steps by the registration.
 
     ## Arguments
-    ``design``, ``incline_deg``, ``design_in_obs``, ``joint_limit_cost_weight`` as MorphHopper,
-    and every ``Walker2d-v5`` argument with its v5 default: ``frame_skip``,
+    ``design``, ``incline_deg``, ``design_in_obs``, ``joint_limit_cost_weight``,
+    ``health_rule`` as MorphHopper, and every ``Walker2d-v5`` argument with its v5 default:
+    ``frame_skip``,
     ``default_camera_config``, ``forward_reward_weight``, ``ctrl_cost_weight``,
     ``healthy_reward``, ``terminate_when_unhealthy``, ``healthy_z_range`` (for the default
     design), ``healthy_angle_range``, ``reset_noise_scale``,
     ``exclude_current_positions_from_observation``, plus ``MujocoEnv``'s rendering arguments.
 
     ## Version History
-    - v0: initial version, on the physics and reward of Walker2d-v5.
+    - v1: the lower height bound scales with the body's kneeling height (v0: its standing
+      height); the same as v0 at the default design.
+    - v0 (deprecated): initial version, on the physics and reward of Walker2d-v5.
     """
 
     robot_name = "Walker"

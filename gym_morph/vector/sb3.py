@@ -42,7 +42,7 @@ class MorphVecEnv(VecEnv):
     episode (``sim_unstable``) and no other's. :meth:`close` stops the threads.
 
     Args:
-        env_id: A Morph id (``MorphHopper-v0``, ..., ``MorphAnt-Incline-v0``).
+        env_id: A Morph id (``MorphHopper-v1``, ..., ``MorphAnt-Incline-v1``).
         n_envs: Number of envs.
         seed: If given, env ``i`` is reset with ``seed + i`` at the first reset.
         n_threads: Threads that step the physics (the caller's included); None: one per CPU

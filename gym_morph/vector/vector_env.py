@@ -23,7 +23,7 @@ class MorphVectorEnv(VectorEnv):
     """``num_envs`` Morph envs stepped as one batch: a Gymnasium ``VectorEnv``.
 
     The engine of :class:`~gym_morph.vector.sb3.MorphVecEnv` behind Gymnasium's vector API, and
-    each Morph id's ``vector_entry_point``: ``gym.make_vec("MorphHopper-v0", num_envs=8,
+    each Morph id's ``vector_entry_point``: ``gym.make_vec("MorphHopper-v1", num_envs=8,
     vectorization_mode="vector_entry_point")`` makes one. It gives what Gymnasium's
     ``SyncVectorEnv`` over ``gym.make(env_id)`` gives with the same ``autoreset_mode``: infos as
     dicts of arrays with their ``_key`` masks, and with ``NEXT_STEP`` (Gymnasium's default) an
@@ -190,6 +190,6 @@ def _vector_entry_point(env_id: str):
 
 # The ``vector_entry_point`` of every id of a robot (``gym.make_vec`` passes the id's kwargs,
 # an incline among them, but not the id).
-hopper_vector_env = _vector_entry_point("MorphHopper-v0")
-walker_vector_env = _vector_entry_point("MorphWalker-v0")
-ant_vector_env = _vector_entry_point("MorphAnt-v0")
+hopper_vector_env = _vector_entry_point("MorphHopper-v1")
+walker_vector_env = _vector_entry_point("MorphWalker-v1")
+ant_vector_env = _vector_entry_point("MorphAnt-v1")
