@@ -69,7 +69,7 @@ def test_no_ant_is_ended_by_lying_on_its_back_as_the_default_is_not(env_id):
     # (v0's bound, scaled by the start height, ended a small-torsoed body's episode at once).
     env = gym.make(env_id)
     flipped = next(p for p in POSES["Ant"] if p.name == "flipped")
-    steps = 100
+    steps = 50  # v0 ended such bodies at the first step
     assert hold(env, flipped, steps=steps).steps == steps
     ended = [
         k

@@ -39,6 +39,11 @@ def test_v0_ids_keep_their_rule_and_gymnasium_says_v1_exists(env_id, caplog):
     assert newer.unwrapped.health_rule == "v1"
     assert type(env.unwrapped) is type(newer.unwrapped)
     assert env.unwrapped.incline_deg == newer.unwrapped.incline_deg
+    # gym.make_vec's batched envs (the ids' vector entry points) keep each version's rule.
+    for make_id, rule in ((env_id, "v0"), (env_id.replace("-v0", "-v1"), "v1")):
+        venv = gym.make_vec(make_id, num_envs=1)
+        assert venv.unwrapped.envs[0].health_rule == rule
+        venv.close()
 
 
 def test_an_unknown_health_rule_is_refused():
@@ -70,5 +75,6 @@ def test_vector_entry_point_resolves_to_the_batched_vector_env(env_id):
         assert venv.unwrapped._batch.max_episode_steps == MAX_EPISODE_STEPS
         incline = venv.unwrapped.envs[0].incline_deg
         assert incline == (INCLINE_DEG if "-Incline-" in env_id else 0.0)
+        assert venv.unwrapped.envs[0].health_rule == "v1"
     finally:
         venv.close()
