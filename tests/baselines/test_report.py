@@ -497,3 +497,30 @@ def test_the_searches_report_quotes_the_summaries_of_the_studies_it_sets_side_by
             # The mean with its interval, and the steps used per run: the summary's cells.
             line = next(r for r in part.splitlines() if r.startswith(f"| `{method}`"))
             assert f"| {cells[3]} | {cells[5]} |" in line
+
+
+def test_the_health_rule_page_quotes_its_report_and_the_v0_figures_beside_it():
+    from baselines.report import end_of_training, render_summary
+    from codesign.envs import check_design_env
+
+    folder = os.path.join(os.path.dirname(__file__), "..", "..", "results", "health-rule")
+    with open(os.path.join(folder, "README.md"), encoding="utf-8") as f:
+        page = f.read()
+    table = page.split("## Results")[1].split("\n## ")[0]
+    for version, study, n in (("v1", folder, 6), ("v0", os.path.join(CONFIRM, "robots"), 20)):
+        results = load_results(study)
+        assert len(results.results) == len(results.runs) == n and not results.damaged
+        numbers = statistics(results)
+        spaces = {env: check_design_env(env) for env in results.spec.envs}
+        summary = render_summary(results, numbers, [], spaces)
+        ends = {r["method"]: r for r in end_of_training(results) if "Hopper-Incline" in r["env_id"]}
+        returns = summary.split("## Final return per method")[1].split("\n## ")[0]
+        for row in returns.splitlines():
+            if row.startswith("| MorphHopper-Incline"):
+                cells = [c.strip() for c in row.strip("|").split("|")]
+                method, seeds = cells[1], cells[2].split(" ")[0]
+                end = ends[method]
+                assert (
+                    f"| {version} | {method} | {seeds} | {cells[3]} | {end['length']:,.0f} "
+                    f"| {end['per_step']:.2f} |"
+                ) in table

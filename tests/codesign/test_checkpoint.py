@@ -17,7 +17,7 @@ def test_a_damaged_checkpoint_names_the_file_and_what_to_do(legacy, capsys):
         text = f.read()
     with open(state, "w") as f:
         f.write(text[:100])  # cut short, as by a full disk
-    args = ["train", "MorphHopper-v1", "--timesteps", "4096", "--out", run, "--resume"]
+    args = ["train", "MorphHopper-v0", "--timesteps", "4096", "--out", run, "--resume"]
     assert cli.main(args) == 2
     err = capsys.readouterr().err
     assert state in err and "damaged" in err and "not valid JSON" in err

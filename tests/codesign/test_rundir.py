@@ -47,7 +47,7 @@ def test_a_legacy_run_evaluates_renders_and_plots(legacy, tmp_path, capsys):
 def test_a_legacy_run_killed_before_its_end_resumes(legacy):
     run, _ = legacy
     os.remove(os.path.join(run, "final.json"))
-    result = codesign.train("MorphHopper-v1", 4096, out=run, resume=True)
+    result = codesign.train("MorphHopper-v0", 4096, out=run, resume=True)  # a v0 record
     assert result.timesteps_train == 4096 and RunDir(run).final() == result
 
 
