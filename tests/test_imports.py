@@ -63,11 +63,17 @@ def test_imports_run_down_the_floors_and_never_hide_in_functions(module):
             if top in FLOORS:
                 assert FLOORS.index(top) <= floor, f"{module} imports {name}, a floor above it"
     # An import inside a function is for an optional or heavy dependency, never for our own
-    # modules (that would hide a circle); the command-line entry points may defer theirs.
+    # modules (that would hide a circle); the command-line entry points may defer theirs, and a
+    # package's module-level ``__getattr__`` (PEP 562) may hand on a moved name lazily, so that
+    # an old import keeps working without importing what the new home needs (STYLE: public
+    # names are a promise).
     if module.endswith(".cli"):
         return
+    lazy = {n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "__getattr__"}
     for func in (
-        n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n not in lazy
     ):
         for node in ast.walk(func):
             if isinstance(node, ast.ImportFrom) and node.module:

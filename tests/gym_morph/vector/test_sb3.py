@@ -1,5 +1,9 @@
 """MorphVecEnv: exactly DummyVecEnv over Monitor(gym.make), through Stable-Baselines3's API."""
 
+import subprocess
+import sys
+import textwrap
+
 import numpy as np
 import pytest
 from stable_baselines3.common.monitor import Monitor
@@ -130,3 +134,29 @@ def test_render_tiles_every_envs_frame():
     frame = venv.render()
     assert frame.shape == (2 * 48, 64, 3) and frame.std() > 5  # SB3 tiles them
     venv.close()
+
+
+def test_the_previous_releases_import_still_works_lazily_with_a_warning():
+    code = textwrap.dedent(
+        """
+        import sys, warnings
+        import gym_morph.vector
+        assert "stable_baselines3" not in sys.modules, "gym_morph.vector imported SB3"
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            from gym_morph.vector import MorphVecEnv
+        from gym_morph.vector.sb3 import MorphVecEnv as moved
+        assert MorphVecEnv is moved
+        # Importing SB3 may warn of its own things; ours is the one naming the new path.
+        ours = [w for w in caught if "gym_morph.vector.sb3.MorphVecEnv" in str(w.message)]
+        assert [w.category for w in ours] == [DeprecationWarning], caught
+        try:
+            gym_morph.vector.NoSuchName
+        except AttributeError as err:
+            assert "NoSuchName" in str(err)
+        print("ok")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
