@@ -48,6 +48,8 @@ class Pose:
         description: What the pose is, in a few words.
         joints: Joint name -> target angle in degrees; joints not named are held at 0, and
             targets are clipped to each joint's range.
+        ankles: The Ant's ankles, in degrees from the level, as a magnitude: each leg's range
+            (30..70 or -70..-30 degrees, mirrored by leg) gives its sign.
         flipped: Start upside down (the torso rotated by 180 degrees about x).
         launch: Upward speed at the start as a multiple of ``sqrt(2 g h)``, ``h`` the design's
             standing height: 1 lifts a free body by its own height (a bounce of the same size
@@ -57,6 +59,7 @@ class Pose:
     name: str
     description: str
     joints: dict[str, float] = field(default_factory=dict)
+    ankles: float | None = None
     flipped: bool = False
     launch: float = 0.0
 
@@ -89,25 +92,27 @@ POSES: dict[str, tuple[Pose, ...]] = {
         Pose("thrown", "standing, thrown up by its own height", launch=1.0),
     ),
     "Ant": (
-        Pose("tall", "standing on the ankles' steepest angle (70 degrees)"),
-        Pose("low", "standing on the ankles' shallowest angle (30 degrees)"),
-        Pose("flipped", "lying on its back, legs up", flipped=True),
+        Pose("tall", "standing on the ankles' steepest angle (70 degrees)", ankles=70.0),
+        Pose("low", "standing on the ankles' shallowest angle (30 degrees)", ankles=30.0),
+        Pose("flipped", "lying on its back, legs up", ankles=30.0, flipped=True),
         Pose("thrown", "standing, thrown up by its own height", launch=1.0),
     ),
 }
 
 
-def _ant_targets(model: mujoco.MjModel, pose: Pose) -> dict[str, float]:
-    # The Ant's ankle ranges mirror by leg (30..70 or -70..-30 degrees): each pose is given
-    # as a magnitude, the range's own sign applied.
-    if pose.joints:
-        return dict(pose.joints)
-    angle = 70.0 if pose.name == "tall" else 30.0
-    targets = {}
-    for k in range(1, 5):
-        low, high = model.joint(f"ankle_{k}").range
-        targets[f"ankle_{k}"] = math.copysign(angle, low + high)
+def _targets(model: mujoco.MjModel, pose: Pose) -> dict[str, float]:
+    targets = dict(pose.joints)
+    if pose.ankles is not None:
+        for k in range(1, 5):
+            low, high = model.joint(f"ankle_{k}").range
+            targets[f"ankle_{k}"] = math.copysign(pose.ankles, low + high)
     return targets
+
+
+def _height_index(model: mujoco.MjModel) -> int:
+    # Where the root's height lies in qpos: a free joint's z (the Ant), or the planar robots'
+    # rootz slide, after rootx.
+    return 2 if model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE else 1
 
 
 def pose_targets(
@@ -118,7 +123,7 @@ def pose_targets(
     In actuator order (the action's), which is not always the joints' (the Ant's).
     """
     model = env.unwrapped.model
-    targets = _ant_targets(model, pose) if env.unwrapped.robot.name == "Ant" else pose.joints
+    targets = _targets(model, pose)
     joints = [int(model.actuator_trnid[a, 0]) for a in range(model.nu)]
     unknown = set(targets) - {model.joint(j).name for j in joints}
     if unknown:
@@ -157,10 +162,9 @@ def place(env: gym.Env, pose: Pose) -> None:
     qpos = u.data.qpos.copy()
     qvel = np.zeros(u.model.nv)
     qpos[addresses] = angles
-    planar = u.robot.name != "Ant"
-    z = 1 if planar else 2
-    if planar:
-        qpos[2] = 0.0
+    z = _height_index(u.model)
+    if z == 1:
+        qpos[2] = 0.0  # the planar robots' root angle: upright
     else:
         qpos[3:7] = (0.0, 1.0, 0.0, 0.0) if pose.flipped else (1.0, 0.0, 0.0, 0.0)
     u.set_state(qpos, qvel)
@@ -213,7 +217,7 @@ def hold(
         env.reset(seed=seed)
         place(env, pose)
         addresses, velocities, angles = pose_targets(env, pose)
-        z = 1 if u.robot.name != "Ant" else 2
+        z = _height_index(u.model)
         low = u.healthy_z_bounds[0]
         clearances: list[float] = []
         held = steps

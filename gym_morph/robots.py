@@ -81,6 +81,7 @@ class Robot:
         self.root_id = self.spec.body(self.root_body).id
         self.design_space = self._setup()
         self.default_height = self.geometry(self.design_space.default).root_height
+        self.default_rest_height = self.rest_height(self.design_space.default)
 
     def _setup(self) -> DesignSpace:
         raise NotImplementedError
@@ -117,7 +118,7 @@ class Robot:
 
     def rest_scale(self, design: NDArray[np.float64]) -> float:
         """:meth:`rest_height` of a design relative to the default design's (1.0 exactly there)."""
-        return self.rest_height(design) / self.rest_height(self.design_space.default)
+        return self.rest_height(design) / self.default_rest_height
 
     def healthy_z_bounds(
         self,

@@ -28,8 +28,9 @@ from gym_morph.robots import Robot, get_robot
 
 #: The health rules: how the v5 twin's healthy height range scales with the design. ``"v0"``
 #: scales both bounds by the standing height; ``"v1"`` scales the lower bound by the height of
-#: the lowest resting pose (:meth:`gym_morph.robots.Robot.rest_height`), the upper bound by the
-#: standing height. See ``docs/envs.md``, 'Health rules'.
+#: the lowest resting pose (:meth:`gym_morph.robots.Robot.rest_height`) and the upper bound as
+#: each robot derives it (:meth:`gym_morph.robots.Robot.healthy_z_bounds`). See
+#: ``docs/envs.md``, 'Health rules'.
 HEALTH_RULES = ("v1", "v0")
 
 # MuJoCo's warnings of a bad qpos, qvel or qacc (it resets the simulation on each): the counters
