@@ -1,10 +1,11 @@
 """Env throughput: each Morph env against its Gymnasium v5 twin, in one process, interleaved.
 
-For every robot, three variants step random actions (resetting when an episode ends):
+For every robot, four variants step random actions (resetting when an episode ends):
 
 - ``v5``: Gymnasium's own env (the anchor);
-- ``fixed``: the Morph env at a fixed (default) design;
-- ``switch``: the Morph env drawing a new uniform random design at every reset.
+- ``fixed``: the Morph env (v1 id) at a fixed (default) design;
+- ``switch``: the Morph env (v1 id) drawing a new uniform random design at every reset;
+- ``switch_v0``: the same on the deprecated v0 id, whose health rule costs less per switch.
 
 Each repeat runs every variant for ``--steps`` steps, in a rotating order, so that the shared,
 noisy machine slows them alike; the ratio of a repeat is Morph steps/s over v5 steps/s, and the
@@ -62,14 +63,16 @@ def raw_step_rate(env: gym.Env, n: int, rng: np.random.Generator) -> float:
 
 
 def bench_robot(robot: str, steps: int, repeats: int, seed: int) -> dict[str, float]:
-    morph_id = f"Morph{robot}-v0"
+    morph_id = f"Morph{robot}-v1"
     envs = {
         "v5": gym.make(TWINS[robot]),
         "fixed": gym.make(morph_id),
         "switch": gym.make(morph_id),
+        "switch_v0": gym.make(f"Morph{robot}-v0"),
     }
     space = envs["switch"].unwrapped.design_space
-    envs["switch"].unwrapped.set_design_sampler(UniformDesignSampler(space))
+    for name in ("switch", "switch_v0"):
+        envs[name].unwrapped.set_design_sampler(UniformDesignSampler(space))
     rng = np.random.default_rng(seed)
     shape = envs["v5"].action_space.shape
     names = list(envs)
@@ -80,19 +83,21 @@ def bench_robot(robot: str, steps: int, repeats: int, seed: int) -> dict[str, fl
         steps_per_second(envs[name], rng.uniform(-1, 1, (200, *shape)).astype(np.float32), seed)
     for rep in range(repeats):
         actions = rng.uniform(-1, 1, (steps, *shape)).astype(np.float32)
-        order = names[rep % 3 :] + names[: rep % 3]
+        order = names[rep % len(names) :] + names[: rep % len(names)]
         for name in order:
             rate, n_episodes = steps_per_second(envs[name], actions, seed + rep)
             rates[name].append(rate)
             episodes[name] += n_episodes
     ratio_fixed = statistics.median(f / v for f, v in zip(rates["fixed"], rates["v5"]))
     ratio_switch = statistics.median(s / v for s, v in zip(rates["switch"], rates["v5"]))
+    ratio_rule = statistics.median(s / o for s, o in zip(rates["switch"], rates["switch_v0"]))
     return {
         "v5": statistics.median(rates["v5"]),
         "fixed": statistics.median(rates["fixed"]),
         "switch": statistics.median(rates["switch"]),
         "ratio_fixed": ratio_fixed,
         "ratio_switch": ratio_switch,
+        "ratio_rule": ratio_rule,
         "mean_episode_len": steps * repeats / max(1, episodes["switch"]),
         "raw": raw_step_rate(envs["v5"], steps, rng),
     }
@@ -112,14 +117,16 @@ def main() -> None:
     )
     print(
         "| robot | v5 steps/s | fixed design | new design every episode | ratio fixed | "
-        "ratio switching | switching: mean episode length | raw mj_step ceiling |"
+        "ratio switching | switching, v1 over v0 | switching: mean episode length | "
+        "raw mj_step ceiling |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         r = bench_robot(robot, args.steps, args.repeats, args.seed)
         print(
             f"| {robot} | {r['v5']:,.0f} | {r['fixed']:,.0f} | {r['switch']:,.0f} | "
-            f"{r['ratio_fixed']:.3f} | {r['ratio_switch']:.3f} | {r['mean_episode_len']:.0f} | "
+            f"{r['ratio_fixed']:.3f} | {r['ratio_switch']:.3f} | {r['ratio_rule']:.3f} | "
+            f"{r['mean_episode_len']:.0f} | "
             f"{r['raw']:,.0f} |"
         )
 
