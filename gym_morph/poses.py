@@ -12,6 +12,7 @@ the steps each pose survives under the v0 and v1 rules.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import gymnasium as gym
@@ -20,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike
+from gym_morph.robot_registry import robot_entries, robot_entry
 
 #: Lift of the body above the ground when it is placed, in metres: it settles within a step.
 PLACE_CLEARANCE = 1e-3
@@ -64,40 +66,28 @@ class Pose:
     launch: float = 0.0
 
 
-def _planar_kneels(prefix: tuple[str, ...]) -> tuple[Pose, ...]:
-    def both(**angles: float) -> dict[str, float]:
-        return {f"{joint}{side}_joint": v for joint, v in angles.items() for side in prefix}
+class _Poses(Mapping[str, tuple[Pose, ...]]):
+    """Robot name -> its poses, read from the robot registry at each use."""
 
-    return (
-        Pose("kneel120", "knee bent 120 degrees, shin near the ground", both(leg=-120.0)),
-        Pose("kneel135", "kneeling, knee bent 135 degrees, shin on the ground", both(leg=-135.0)),
-        Pose("kneel150", "kneeling, knee bent 150 degrees, shin on the ground", both(leg=-150.0)),
-        Pose("sit", "sitting back: hip 45 and knee 135 degrees", both(thigh=-45.0, leg=-135.0)),
-        Pose("fold", "folded at the hip, 150 degrees: falls on its front", both(thigh=-150.0)),
-    )
+    def __getitem__(self, name: str) -> tuple[Pose, ...]:
+        for entry in robot_entries():
+            if entry.name == name:
+                return entry.poses
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([entry.name for entry in robot_entries()])
+
+    def __len__(self) -> int:
+        return len(robot_entries())
+
+    def __repr__(self) -> str:
+        return repr(dict(self))
 
 
-#: The poses of each robot. The default body's episode ends in the kneels beyond 120 degrees,
-#: the sit and the fold (Hopper, Walker) and the launch (Walker, Ant); it survives lying and
-#: flipped (Ant), as in v5.
-POSES: dict[str, tuple[Pose, ...]] = {
-    "Hopper": _planar_kneels(("",)),
-    "Walker": _planar_kneels(("", "_left"))
-    + (
-        Pose(
-            "kneel1",
-            "one knee down (right, 135 degrees), the other leg straight",
-            {"leg_joint": -135.0},
-        ),
-        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
-    ),
-    "Ant": (
-        Pose("tall", "standing on the ankles' steepest angle (70 degrees)", ankles=70.0),
-        Pose("low", "standing on the ankles' shallowest angle (30 degrees)", ankles=30.0),
-        Pose("flipped", "lying on its back, legs up", ankles=30.0, flipped=True),
-        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
-    ),
-}
+#: The poses of each robot: robot name -> its poses, as each robot's module declares them in
+#: its entry of the robot registry (:class:`gym_morph.robot_registry.RobotEntry`, ``poses``).
+POSES: Mapping[str, tuple[Pose, ...]] = _Poses()
 
 
 def _targets(model: mujoco.MjModel, pose: Pose) -> dict[str, float]:
@@ -197,8 +187,9 @@ def hold(
         design: The body (default design if omitted).
         steps: Most steps to hold the pose for (the registered episode is 1000).
         seed: Seed of the env's reset.
-        kp: Proportional gain, per radian; default 5 for the planar robots and 1 for the Ant,
-            whose light body (density 5) the stiffer gain throws off the ground.
+        kp: Proportional gain, per radian; default the robot's (its registry entry's
+            ``pose_kp``): 5 for the planar robots and 1 for the Ant, whose light body
+            (density 5) the stiffer gain throws off the ground.
         kd: Damping gain, per radian per second; default ``kp / 10``.
         env_kwargs: More keywords for ``gym.make``.
     """
@@ -211,7 +202,7 @@ def hold(
     try:
         u = env.unwrapped
         if kp is None:
-            kp = 1.0 if u.robot.name == "Ant" else 5.0
+            kp = robot_entry(u.robot.name).pose_kp
         if kd is None:
             kd = kp / 10.0
         env.reset(seed=seed)

@@ -1,4 +1,8 @@
-"""The three robots: their design parameters and how a design becomes geometry.
+"""The robots' bodies: their design parameters and how a design becomes geometry.
+
+:class:`Robot` is the base of every body; :class:`Hopper`, :class:`Walker` and :class:`Ant` are
+the shipped ones. Which bodies there are is the robot registry's
+(:mod:`gym_morph.robot_registry`): :func:`get_robot` builds the body of a registered robot.
 
 Each robot reads its reference geometry from the shipped Gymnasium v5 XML (``assets/``), so the
 default design *is* the v5 model, bit for bit. A design is turned into a :class:`Geometry`: the
@@ -32,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike, DesignSpace
+from gym_morph.robot_registry import robot_entry
 
 ASSET_DIR = os.path.join(os.path.dirname(__file__), "assets")
 
@@ -67,9 +72,10 @@ class Robot:
     ``_setup`` and turn a design into a :class:`Geometry` in ``_geometry``.
     """
 
-    #: Robot name, used in error messages and docs.
+    #: Robot name, used in error messages and docs (its registry entry's name).
     name: str = ""
-    #: XML file in ``assets/``.
+    #: The model's XML file: a name in ``gym_morph/assets/``, or an absolute path (a robot of
+    #: another package ships its XML next to its module).
     xml_file: str = ""
     #: Id of the root body (the torso).
     root_body: str = "torso"
@@ -391,8 +397,10 @@ class Ant(Robot):
 
 @functools.cache
 def get_robot(name: str) -> Robot:
-    """The shared, read-only description of robot ``name`` (``Hopper``, ``Walker``, ``Ant``)."""
-    robots = {cls.name: cls for cls in (Hopper, Walker, Ant)}
-    if name not in robots:
-        raise ValueError(f"unknown robot {name!r}; choose one of {sorted(robots)}")
-    return robots[name]()
+    """The shared, read-only body of the registered robot ``name`` (``Hopper``, ``Walker``,
+    ``Ant``, or one added with :func:`gym_morph.robot_registry.register_robot`).
+
+    Raises:
+        ValueError: If no robot of that name is registered, with the names there are.
+    """
+    return robot_entry(name).robot()

@@ -1,4 +1,9 @@
-"""MorphAnt: Ant-v5 with a body that is a design parameter."""
+"""MorphAnt: Ant-v5 with a body that is a design parameter.
+
+The Ant's module: its env, the env's batched twin, the poses that probe its health rule, and
+its entry of the robot registry (:data:`ANT`), which :mod:`gym_morph.registration` registers.
+Its body is :class:`gym_morph.robots.Ant`.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,9 @@ from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike
 from gym_morph.envs.base import BatchStep, MorphMujocoEnv
+from gym_morph.poses import Pose
+from gym_morph.robot_registry import RobotEntry
+from gym_morph.robots import Ant
 
 
 class _AntBatchStep(BatchStep):
@@ -282,3 +290,22 @@ class MorphAntEnv(MorphMujocoEnv):
             "y_position": self.data.qpos[1],
             "distance_from_origin": np.linalg.norm(self.data.qpos[0:2], ord=2),
         }
+
+
+#: The Ant in the robot registry. The default body's episode ends in the launch; it survives
+#: lying and flipped, as in v5. Its poses are held with a gain of 1: its light body (density 5)
+#: the planar robots' 5 throws off the ground.
+ANT = RobotEntry(
+    name="Ant",
+    robot=Ant,
+    env_class=MorphAntEnv,
+    twin="Ant-v5",
+    poses=(
+        Pose("tall", "standing on the ankles' steepest angle (70 degrees)", ankles=70.0),
+        Pose("low", "standing on the ankles' shallowest angle (30 degrees)", ankles=30.0),
+        Pose("flipped", "lying on its back, legs up", ankles=30.0, flipped=True),
+        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
+    ),
+    pose_kp=1.0,
+    entry_point="gym_morph.envs:MorphAntEnv",
+)

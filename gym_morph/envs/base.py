@@ -43,9 +43,11 @@ INSTABILITY_WARNINGS = slice(
 class MorphMujocoEnv(DesignAPI, MujocoEnv, utils.EzPickle):
     """Base class of the Morph envs; see the robot envs for the documentation of each.
 
-    Subclasses set ``robot_name``, declare their arguments in a typed signature (Gymnasium style)
-    whose body is ``self._init_env(locals())``, and implement ``step``, ``reset_model``,
-    ``_v5_obs_parts`` and ``_v5_reset_info`` as their v5 twin does.
+    Subclasses set ``robot_name`` (the name of their robot's entry in
+    :mod:`gym_morph.robot_registry`, whose body :func:`gym_morph.robots.get_robot` builds),
+    declare their arguments in a typed signature (Gymnasium style) whose body is
+    ``self._init_env(locals())``, implement ``step``, ``reset_model``, ``_v5_obs_parts`` and
+    ``_v5_reset_info`` as their v5 twin does, and set ``batch_step`` to their batched twin.
     """
 
     robot_name: str = ""
@@ -300,9 +302,10 @@ class BatchStep:
     Each robot module holds the subclass next to its env's ``step``, of which it is the batched
     twin, line for line: given the physics of every env of the batch after the same ``mj_step``
     calls, it returns for each what that env's ``step`` would have returned, bit for bit
-    (``tests/gym_morph/test_vector.py`` checks it against ``DummyVecEnv`` for every id). Every
+    (``tests/gym_morph/vector/`` checks it against ``DummyVecEnv`` for every id). Every
     constant is read from the envs, the per-design ones again after each reset (:meth:`refresh`).
-    :class:`gym_morph.vector.MorphVecEnv` steps the physics and calls it.
+    The engine of the batched vector envs (:class:`gym_morph.vector.engine.Batch`) steps the
+    physics and calls it.
 
     The physics comes in ``g``: a dict from the MjData field names of :attr:`fields` (and
     ``"qpos"``, ``"qvel"``) to ``(n, ...)`` arrays, one row per env, of their values after the

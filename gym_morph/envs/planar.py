@@ -1,4 +1,10 @@
-"""MorphHopper and MorphWalker: Hopper-v5 and Walker2d-v5 with bodies that are design parameters."""
+"""MorphHopper and MorphWalker: Hopper-v5 and Walker2d-v5 with bodies that are design parameters.
+
+The module of two robots: their envs, the envs' batched twins, the poses that probe their health
+rule, and their entries of the robot registry (:data:`HOPPER`, :data:`WALKER`), which
+:mod:`gym_morph.registration` registers. Their bodies are :class:`gym_morph.robots.Hopper` and
+:class:`gym_morph.robots.Walker`.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +18,9 @@ from numpy.typing import NDArray
 
 from gym_morph.design import DesignLike
 from gym_morph.envs.base import BatchStep, MorphMujocoEnv
+from gym_morph.poses import Pose
+from gym_morph.robot_registry import RobotEntry
+from gym_morph.robots import Hopper, Walker
 
 
 class _PlanarBatchStep(BatchStep):
@@ -334,3 +343,47 @@ class MorphWalkerEnv(_PlanarMorphEnv):
         **kwargs: Any,
     ) -> None:
         self._init_env(locals())
+
+
+def _planar_kneels(prefix: tuple[str, ...]) -> tuple[Pose, ...]:
+    def both(**angles: float) -> dict[str, float]:
+        return {f"{joint}{side}_joint": v for joint, v in angles.items() for side in prefix}
+
+    return (
+        Pose("kneel120", "knee bent 120 degrees, shin near the ground", both(leg=-120.0)),
+        Pose("kneel135", "kneeling, knee bent 135 degrees, shin on the ground", both(leg=-135.0)),
+        Pose("kneel150", "kneeling, knee bent 150 degrees, shin on the ground", both(leg=-150.0)),
+        Pose("sit", "sitting back: hip 45 and knee 135 degrees", both(thigh=-45.0, leg=-135.0)),
+        Pose("fold", "folded at the hip, 150 degrees: falls on its front", both(thigh=-150.0)),
+    )
+
+
+#: The Hopper in the robot registry. The default body's episode ends in the kneels beyond 120
+#: degrees, the sit and the fold, as in v5.
+HOPPER = RobotEntry(
+    name="Hopper",
+    robot=Hopper,
+    env_class=MorphHopperEnv,
+    twin="Hopper-v5",
+    poses=_planar_kneels(("",)),
+    entry_point="gym_morph.envs:MorphHopperEnv",
+)
+
+#: The Walker in the robot registry. The default body's episode ends in the kneels beyond 120
+#: degrees (either knee), the sit, the fold and the launch, as in v5.
+WALKER = RobotEntry(
+    name="Walker",
+    robot=Walker,
+    env_class=MorphWalkerEnv,
+    twin="Walker2d-v5",
+    poses=_planar_kneels(("", "_left"))
+    + (
+        Pose(
+            "kneel1",
+            "one knee down (right, 135 degrees), the other leg straight",
+            {"leg_joint": -135.0},
+        ),
+        Pose("thrown", "standing, thrown up by its own height", launch=1.0),
+    ),
+    entry_point="gym_morph.envs:MorphWalkerEnv",
+)

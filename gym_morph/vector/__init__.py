@@ -1,10 +1,12 @@
 """Batched vector envs: every body of a batch stepped in one call, the env logic in numpy.
 
-One engine (:mod:`gym_morph.vector.engine`) with three physics back ends
-(:mod:`~gym_morph.vector.batched_physics` on ``mujoco.batch``,
-:mod:`~gym_morph.vector.threaded_physics` on a thread pool, and for ``engine="warp"``
-:mod:`~gym_morph.vector.warp_physics` on MuJoCo Warp, float32, an optional extra) behind two
-front ends:
+One engine (:class:`~gym_morph.vector.engine.Batch`) steps the physics on a back end
+(:class:`~gym_morph.vector.physics.PhysicsBackend`) of the physics engine that its ``engine``
+argument names in the registry (:mod:`gym_morph.vector.engine_registry`, which
+:func:`register_engine` extends): ``"mujoco"``, the default, on
+:mod:`~gym_morph.vector.batched_physics` (``mujoco.batch``) or
+:mod:`~gym_morph.vector.threaded_physics` (a thread pool), and ``"warp"`` on
+:mod:`~gym_morph.vector.warp_physics` (MuJoCo Warp, float32, an optional extra). Two front ends:
 
 - :class:`~gym_morph.vector.vector_env.MorphVectorEnv`, a Gymnasium ``VectorEnv``: each Morph
   id's ``vector_entry_point``, for ``gym.make_vec``;
@@ -22,10 +24,31 @@ engine agrees with them to float32's precision (``tests/gym_morph/vector/test_wa
 import warnings
 from typing import Any
 
-from gym_morph.vector.engine import batchable, default_threads
+from gym_morph.vector.engine import Batch, batchable, default_threads
+from gym_morph.vector.engine_registry import (
+    DEFAULT_ENGINE,
+    Engine,
+    engine_names,
+    get_engine,
+    register_engine,
+    unregister_engine,
+)
+from gym_morph.vector.physics import PhysicsBackend
 from gym_morph.vector.vector_env import MorphVectorEnv
 
-__all__ = ["MorphVectorEnv", "batchable", "default_threads"]
+__all__ = [
+    "DEFAULT_ENGINE",
+    "Batch",
+    "Engine",
+    "MorphVectorEnv",
+    "PhysicsBackend",
+    "batchable",
+    "default_threads",
+    "engine_names",
+    "get_engine",
+    "register_engine",
+    "unregister_engine",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -1,8 +1,9 @@
 """The ``mujoco.batch`` physics back end: every env's simulation stepped in one native call.
 
-The back end of the engine (:mod:`gym_morph.vector.engine`) for the robots whose step reads only
-the simulation's state (the Hopper and the Walker): ``mujoco.batch`` (one ``MjData`` per env,
-each on its env's ``MjModel``, stepped with the frame skip on native threads without the GIL).
+A :class:`~gym_morph.vector.physics.PhysicsBackend` of the ``mujoco`` engine
+(:mod:`gym_morph.vector.engine_registry`), for the robots whose step reads only the simulation's
+state (the Hopper and the Walker): ``mujoco.batch`` (one ``MjData`` per env, each on its env's
+``MjModel``, stepped with the frame skip on native threads without the GIL).
 
 Why not ``mujoco.rollout``: it restarts every call from the physics state without the solver's
 warm start and keeps no ``MjData`` per env, so its trajectories leave the env's (after 500 steps
@@ -16,6 +17,7 @@ written to them there is where the next step starts, as on DummyVecEnv.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -30,7 +32,7 @@ _STATE_FIELDS = frozenset(("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "tim
 _INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-class _BatchedPhysics:
+class BatchedPhysics:
     """Steps the envs' simulations in one native call per step: ``mujoco.batch``.
 
     A persistent :class:`mujoco.batch.Batch` keeps one ``MjData`` per env, runs each env on its
@@ -48,9 +50,31 @@ class _BatchedPhysics:
     written to it there (``set_state``, a write to ``data.qvel``) is the simulation's, as on
     DummyVecEnv. :meth:`gather` writes an env's state into its row after the env's own reset.
     ``mj_rnePostConstraint`` is not run per step: no row field depends on it.
+
+    Args:
+        envs: The envs of the batch (one class, one set of arguments).
+        fields: The ``MjData`` fields the robot's batched step reads (state-row fields only:
+            :meth:`supports`).
+        n_threads: Native threads of the batch (the caller's included).
+        device: None: it runs on the CPU (the ``mujoco`` engine takes no device).
     """
 
-    def __init__(self, envs: Sequence[MorphMujocoEnv], fields: Iterable[str], n_threads: int):
+    arrays: dict[str, NDArray]
+    n_threads: int
+
+    @classmethod
+    def supports(cls, fields: frozenset[str]) -> bool:
+        """Whether every field of ``fields`` is in a ``mujoco.batch`` state row (the Hopper's
+        and the Walker's step; the Ant's reads ``cfrc_ext`` and ``xpos``)."""
+        return set(fields) <= _STATE_FIELDS
+
+    def __init__(
+        self,
+        envs: Sequence[MorphMujocoEnv],
+        fields: Iterable[str],
+        n_threads: int,
+        device: Any = None,
+    ) -> None:
         self._envs = list(envs)
         self._models = [env.model for env in self._envs]
         self._frame_skip = self._envs[0].frame_skip
@@ -120,3 +144,7 @@ class _BatchedPhysics:
         """Free the batch and stop its threads (its views keep it alive: they go too)."""
         self._batch = self._state = self._ctrl = self._warning = None
         self.arrays = {}
+
+
+#: The name of the previous release (kept importing).
+_BatchedPhysics = BatchedPhysics

@@ -1,18 +1,20 @@
 """The engine of the batched vector envs: one batch of Morph envs, stepped per call.
 
 Both front ends (:class:`~gym_morph.vector.sb3.MorphVecEnv` and
-:class:`~gym_morph.vector.vector_env.MorphVectorEnv`) run on an :class:`_Batch`:
+:class:`~gym_morph.vector.vector_env.MorphVectorEnv`) and the evaluation of :mod:`codesign` run
+on a :class:`Batch`:
 
 - one Morph env per slot, with its own ``MjModel`` and ``MjData``, its own design (switched in
   place by the env's :class:`~gym_morph.build.DesignWriter`), design sampler and generators;
-- per step, the physics of every env in one native call: ``mujoco.batch``
-  (:mod:`gym_morph.vector.batched_physics`) for the robots whose step reads only the
-  simulation's state (the Hopper and the Walker); for the Ant, whose step reads ``cfrc_ext``
-  (computed by ``mj_rnePostConstraint``, which the batch does not run), ``mj_step`` and
-  ``mj_rnePostConstraint`` on each env's own ``MjData`` on a pool of threads
-  (:mod:`gym_morph.vector.threaded_physics`); with ``engine="warp"``, every robot on MuJoCo
-  Warp, all the worlds in one call on a GPU or on Warp's CPU device
-  (:mod:`gym_morph.vector.warp_physics`);
+- per step, the physics of every env in one call, by a back end
+  (:class:`~gym_morph.vector.physics.PhysicsBackend`) of the physics engine that ``engine``
+  names in the registry (:mod:`gym_morph.vector.engine_registry`). On ``"mujoco"`` (the
+  default): ``mujoco.batch`` (:mod:`gym_morph.vector.batched_physics`) for the robots whose step
+  reads only the simulation's state (the Hopper and the Walker); for the Ant, whose step reads
+  ``cfrc_ext`` (computed by ``mj_rnePostConstraint``, which the batch does not run),
+  ``mj_step`` and ``mj_rnePostConstraint`` on each env's own ``MjData`` on a pool of threads
+  (:mod:`gym_morph.vector.threaded_physics`). On ``"warp"``: every robot on MuJoCo Warp, all
+  the worlds in one call on a GPU or on Warp's CPU device (:mod:`gym_morph.vector.warp_physics`);
 - the robot's step (observation, reward terms, health, termination, instability) for the whole
   batch in numpy, by the robot module's :class:`~gym_morph.envs.base.BatchStep`, the batched
   twin of the env's ``step``; truncation after the registration's episode length;
@@ -23,7 +25,8 @@ from __future__ import annotations
 
 import importlib
 import os
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -34,12 +37,8 @@ from numpy.typing import NDArray
 from gym_morph.design import DesignSpace
 from gym_morph.envs.base import BatchStep, MorphMujocoEnv
 from gym_morph.registration import ENV_IDS
-from gym_morph.vector.batched_physics import _STATE_FIELDS, _BatchedPhysics
-from gym_morph.vector.threaded_physics import _ThreadedPhysics
-from gym_morph.vector.warp_physics import _WarpPhysics, resolve_device
-
-#: The physics engines of the batched vector envs.
-ENGINES = ("mujoco", "warp")
+from gym_morph.vector.engine_registry import DEFAULT_ENGINE, engine_names, get_engine
+from gym_morph.vector.physics import PhysicsBackend
 
 
 def default_threads(n_envs: int) -> int:
@@ -88,39 +87,53 @@ def batchable(env_id: str) -> bool:
     return True
 
 
-class _Batch:
+class Batch:
     """The engine of both vector envs: the envs, their physics, the batched step, the time limit.
 
     Args:
         env_id: A Morph id.
         n_envs: Number of envs.
         n_threads: Threads that step the physics; None: :func:`default_threads`.
-        max_episode_steps: Truncation; None: the registration's.
-        env_kwargs: Arguments of every env (``gym.make``'s).
-        engine: ``"mujoco"`` (MuJoCo on the CPU, exact) or ``"warp"`` (MuJoCo Warp, every
-            world in one call, float32; :mod:`gym_morph.vector.warp_physics`).
-        device: Warp's device for ``engine="warp"`` (None: a GPU where there is one, else the
-            CPU); must be None for ``engine="mujoco"``.
+        max_episode_steps: Truncation; None: the registration's (a ``max_episode_steps`` in
+            ``env_kwargs``, as ``gym.make`` takes it, wins).
+        env_kwargs: Arguments of every env (``gym.make``'s); None: none.
+        engine: A name of the engine registry (:mod:`gym_morph.vector.engine_registry`):
+            ``"mujoco"`` (MuJoCo on the CPU, exact) or ``"warp"`` (MuJoCo Warp, every world in
+            one call, float32; :mod:`gym_morph.vector.warp_physics`), or one registered with
+            ``register_engine``.
+        device: The engine's device (``"warp"``'s: None, a GPU where there is one, else the
+            CPU); must be None for an engine that takes none (``"mujoco"``).
+
+    Raises:
+        ValueError: For an unknown id or engine (the message lists the registered ones), a
+            device the engine does not take or have, or a bad count.
+        ImportError: For an engine whose optional packages are missing, with the command that
+            installs them.
     """
 
     def __init__(
         self,
         env_id: str,
         n_envs: int,
-        n_threads: int | None,
-        max_episode_steps: int | None,
-        env_kwargs: dict[str, Any],
-        engine: str = "mujoco",
+        *,
+        n_threads: int | None = None,
+        max_episode_steps: int | None = None,
+        env_kwargs: Mapping[str, Any] | None = None,
+        engine: str = DEFAULT_ENGINE,
         device: str | None = None,
     ) -> None:
-        if engine not in ENGINES:
-            choices = ", ".join(map(repr, ENGINES))
-            raise ValueError(f"engine={engine!r} is not an engine; choose one of: {choices}")
-        if engine == "mujoco" and device is not None:
+        physics_engine = get_engine(engine)
+        if physics_engine.resolve_device is None and device is not None:
+            takers = [n for n in engine_names() if get_engine(n).resolve_device is not None]
+            choices = " or ".join(f"engine={n!r}" for n in takers) or "no registered engine"
             raise ValueError(
-                f"device={device!r} is for engine='warp'; the mujoco engine runs on the CPU"
+                f"device={device!r} is for {choices}; the {engine!r} engine runs on the CPU "
+                "and takes no device"
             )
-        warp_device = resolve_device(device) if engine == "warp" else None
+        physics_engine.require()
+        resolved_device = (
+            None if physics_engine.resolve_device is None else physics_engine.resolve_device(device)
+        )
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} must be a positive integer")
         if n_threads is None:
@@ -130,7 +143,7 @@ class _Batch:
         if n_threads < 1:
             raise ValueError(f"n_threads={n_threads} must be >= 1 (or None for one per CPU)")
         env_class, spec = _env_class(env_id)
-        env_kwargs = dict(env_kwargs)
+        env_kwargs = dict(env_kwargs or {})
         # As gym.make takes it: the time limit is an argument of make, not of the env.
         max_episode_steps = env_kwargs.pop("max_episode_steps", max_episode_steps)
         max_steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
@@ -142,23 +155,23 @@ class _Batch:
         kwargs = {**spec.kwargs, **env_kwargs}
         self.envs: list[MorphMujocoEnv] = [env_class(**kwargs) for _ in range(self.n)]
         self.step_twin: BatchStep = env_class.batch_step(self.envs)
-        # The batch when the robot's step reads only state-row fields (the Hopper and the
-        # Walker); threads over the envs' own MjData otherwise (the Ant reads cfrc_ext, which
-        # only mj_rnePostConstraint computes, and xpos).
         threads = min(int(n_threads), self.n)
-        self.engine = engine
-        if engine == "warp":
-            self.physics = _WarpPhysics(self.envs, self.step_twin.fields, threads, warp_device)
-        elif set(self.step_twin.fields) <= _STATE_FIELDS:
-            self.physics = _BatchedPhysics(self.envs, self.step_twin.fields, threads)
-        else:
-            self.physics = _ThreadedPhysics(self.envs, self.step_twin.fields, threads)
+        #: The engine's name (``engine``).
+        self.engine = physics_engine.name
+        # The engine's first back end that can step what the robot's step reads: on "mujoco",
+        # the batch for the Hopper and the Walker (state-row fields only), threads over the
+        # envs' own MjData for the Ant (it reads cfrc_ext, which only mj_rnePostConstraint
+        # computes, and xpos).
+        self.physics: PhysicsBackend = physics_engine.build(
+            self.envs, self.step_twin.fields, threads, resolved_device
+        )
         self.elapsed = np.zeros(self.n, np.int64)
         self.render_mode = self.envs[0].render_mode
         self.closed = False
 
     @property
     def design_space(self) -> DesignSpace:
+        """The envs' design space."""
         return self.envs[0].design_space
 
     def synced(self, ids: Iterable[int] | None = None) -> list[MorphMujocoEnv]:
@@ -228,6 +241,7 @@ class _Batch:
         return out
 
     def close(self) -> None:
+        """Close the physics back end and the envs (once; later calls do nothing)."""
         if self.closed:
             return
         self.physics.close()
@@ -238,3 +252,22 @@ class _Batch:
     def _check_open(self) -> None:
         if self.closed:
             raise RuntimeError("this vector env is closed; make a new one")
+
+
+#: The name of the previous release (kept importing; its arguments after ``n_envs`` are now
+#: keyword-only).
+_Batch = Batch
+
+
+def __getattr__(name: str) -> Any:
+    # The previous release's tuple of engine names, kept importing (PEP 562): the engines are a
+    # registry now, and this reads it at each use.
+    if name == "ENGINES":
+        warnings.warn(
+            "gym_morph.vector.engine.ENGINES is deprecated: the engines are a registry, "
+            "gym_morph.vector.engine_registry (engine_names(), get_engine(), register_engine())",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return engine_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -22,7 +22,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from gym_morph.envs.base import MorphMujocoEnv
-from gym_morph.vector.engine import _Batch
+from gym_morph.vector.engine import Batch
+from gym_morph.vector.engine_registry import DEFAULT_ENGINE
 
 
 class MorphVecEnv(VecEnv):
@@ -47,20 +48,22 @@ class MorphVecEnv(VecEnv):
         seed: If given, env ``i`` is reset with ``seed + i`` at the first reset.
         n_threads: Threads that step the physics (the caller's included); None: one per CPU
             that the process may use, at most ``n_envs``.
-        engine: ``"mujoco"`` (the default: MuJoCo on the CPU, bit for bit as DummyVecEnv) or
+        engine: A physics engine of the registry (:mod:`gym_morph.vector.engine_registry`):
+            ``"mujoco"`` (the default: MuJoCo on the CPU, bit for bit as DummyVecEnv) or
             ``"warp"``: MuJoCo Warp steps every env's body in one call, in float32, on
             ``device`` (``pip install "gym-morph[warp]"``; see
-            :mod:`gym_morph.vector.warp_physics` for what differs).
-        device: Warp's device for ``engine="warp"`` (``"cuda:0"``, ``"cpu"``; None: a GPU
-            where there is one, else the CPU).
+            :mod:`gym_morph.vector.warp_physics` for what differs); or one added with
+            ``register_engine``.
+        device: The engine's device: Warp's for ``engine="warp"`` (``"cuda:0"``, ``"cpu"``;
+            None: a GPU where there is one, else the CPU); None for ``"mujoco"``.
         **env_kwargs: Arguments of every env, as ``gym.make(env_id, **env_kwargs)`` takes them.
 
     Raises:
         ValueError: If ``env_id`` is not a Morph id, or ``n_envs`` or ``n_threads`` is not a
-            positive integer, or ``engine`` or ``device`` is not one; or as the env's
-            constructor on bad arguments.
-        ImportError: For ``engine="warp"`` without MuJoCo Warp installed, with the command
-            that installs it.
+            positive integer, or ``engine`` (the message lists the registered engines) or
+            ``device`` is not one; or as the env's constructor on bad arguments.
+        ImportError: For an engine whose optional packages are missing (``engine="warp"``
+            without MuJoCo Warp), with the command that installs them.
     """
 
     def __init__(
@@ -69,11 +72,18 @@ class MorphVecEnv(VecEnv):
         n_envs: int,
         seed: int | None = None,
         n_threads: int | None = None,
-        engine: str = "mujoco",
+        engine: str = DEFAULT_ENGINE,
         device: str | None = None,
         **env_kwargs: Any,
     ) -> None:
-        self._batch = _Batch(env_id, n_envs, n_threads, None, env_kwargs, engine, device)
+        self._batch = Batch(
+            env_id,
+            n_envs,
+            n_threads=n_threads,
+            env_kwargs=env_kwargs,
+            engine=engine,
+            device=device,
+        )
         first = self._batch.envs[0]
         super().__init__(self._batch.n, first.observation_space, first.action_space)
         self._obs = np.zeros((self.num_envs, *first.observation_space.shape))

@@ -1,7 +1,8 @@
 """The thread-pool physics back end: each env's own ``MjData`` stepped by ``mj_step``.
 
-The back end of the engine (:mod:`gym_morph.vector.engine`) for the robots whose step reads a
-field that ``mujoco.batch`` does not compute (the Ant reads ``cfrc_ext``, which only
+A :class:`~gym_morph.vector.physics.PhysicsBackend` of the ``mujoco`` engine
+(:mod:`gym_morph.vector.engine_registry`), for the robots whose step reads a field that
+``mujoco.batch`` does not compute (the Ant reads ``cfrc_ext``, which only
 ``mj_rnePostConstraint`` computes): ``mj_step`` and ``mj_rnePostConstraint`` on each env's own
 ``MjData``, as Gymnasium's ``MujocoEnv.do_simulation``, on a pool of threads (MuJoCo releases the
 GIL while it steps).
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -19,7 +21,7 @@ from numpy.typing import NDArray
 from gym_morph.envs.base import MorphMujocoEnv
 
 
-class _ThreadedPhysics:
+class ThreadedPhysics:
     """Steps each env's own ``MjModel`` and ``MjData`` as ``MujocoEnv.do_simulation`` does.
 
     The calling thread and ``n_threads - 1`` pool threads take the envs of a step one at a time
@@ -28,9 +30,29 @@ class _ThreadedPhysics:
     the time the envs run out is cancelled rather than waited for. After every step and reset,
     the fields a robot's step reads are copied into ``(n, ...)`` arrays (:attr:`arrays`), with
     MuJoCo's instability counters.
+
+    Args:
+        envs: The envs of the batch (one class, one set of arguments).
+        fields: The ``MjData`` fields the robot's batched step reads (any: :meth:`supports`).
+        n_threads: Threads that step the envs (the caller's included).
+        device: None: it runs on the CPU (the ``mujoco`` engine takes no device).
     """
 
-    def __init__(self, envs: Sequence[MorphMujocoEnv], fields: Iterable[str], n_threads: int):
+    arrays: dict[str, NDArray]
+    n_threads: int
+
+    @classmethod
+    def supports(cls, fields: frozenset[str]) -> bool:
+        """Any fields: each env's own ``MjData`` is stepped, and has them all."""
+        return True
+
+    def __init__(
+        self,
+        envs: Sequence[MorphMujocoEnv],
+        fields: Iterable[str],
+        n_threads: int,
+        device: Any = None,
+    ) -> None:
         self._models = [env.model for env in envs]
         self._datas = [env.data for env in envs]
         self._ctrl = [data.ctrl for data in self._datas]
@@ -113,3 +135,7 @@ class _ThreadedPhysics:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
+
+
+#: The name of the previous release (kept importing).
+_ThreadedPhysics = ThreadedPhysics

@@ -1,12 +1,13 @@
 """The Gymnasium front end of the batched engine: :class:`MorphVectorEnv`, a ``VectorEnv``.
 
-Each Morph id's ``vector_entry_point`` (:data:`hopper_vector_env`, ...), which
+Each Morph id's ``vector_entry_point`` (``hopper_vector_env``, ``walker_vector_env``,
+``ant_vector_env``: one ``<robot>_vector_env`` per registered robot, made on first use), which
 ``gym.make_vec`` uses by default.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -16,7 +17,10 @@ from numpy.typing import NDArray
 
 from gym_morph.design import DesignSpace
 from gym_morph.envs.base import MorphMujocoEnv
-from gym_morph.vector.engine import _Batch
+from gym_morph.registration import VERSION, robot_env_ids, vector_entry_point_name
+from gym_morph.robot_registry import robot_entries
+from gym_morph.vector.engine import Batch
+from gym_morph.vector.engine_registry import DEFAULT_ENGINE
 
 
 class MorphVectorEnv(VectorEnv):
@@ -37,9 +41,11 @@ class MorphVectorEnv(VectorEnv):
         max_episode_steps: Truncation; None: the registration's (1000).
         autoreset_mode: ``NEXT_STEP``, ``SAME_STEP`` or ``DISABLED`` (an ``AutoresetMode`` or its
             value).
-        engine: ``"mujoco"`` (the default, exact) or ``"warp"`` (MuJoCo Warp, float32; as
-            :class:`~gym_morph.vector.sb3.MorphVecEnv`'s).
-        device: Warp's device for ``engine="warp"``; None: a GPU where there is one.
+        engine: A physics engine of the registry (:mod:`gym_morph.vector.engine_registry`):
+            ``"mujoco"`` (the default, exact) or ``"warp"`` (MuJoCo Warp, float32), as
+            :class:`~gym_morph.vector.sb3.MorphVecEnv`'s.
+        device: The engine's device (Warp's for ``engine="warp"``; None: a GPU where there is
+            one); None for ``"mujoco"``.
         **env_kwargs: Arguments of every env, as ``gym.make`` takes them.
     """
 
@@ -50,13 +56,19 @@ class MorphVectorEnv(VectorEnv):
         n_threads: int | None = None,
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        engine: str = "mujoco",
+        engine: str = DEFAULT_ENGINE,
         device: str | None = None,
         **env_kwargs: Any,
     ) -> None:
         self.autoreset_mode = AutoresetMode(autoreset_mode)
-        self._batch = _Batch(
-            env_id, num_envs, n_threads, max_episode_steps, env_kwargs, engine, device
+        self._batch = Batch(
+            env_id,
+            num_envs,
+            n_threads=n_threads,
+            max_episode_steps=max_episode_steps,
+            env_kwargs=env_kwargs,
+            engine=engine,
+            device=device,
         )
         first = self._batch.envs[0]
         self.num_envs = self._batch.n
@@ -181,15 +193,21 @@ class MorphVectorEnv(VectorEnv):
         self._batch.close()
 
 
-def _vector_entry_point(env_id: str):
+def _vector_entry_point(env_id: str) -> Callable[..., MorphVectorEnv]:
     def make(num_envs: int = 1, **kwargs: Any) -> MorphVectorEnv:
         return MorphVectorEnv(env_id, num_envs, **kwargs)
 
     return make
 
 
-# The ``vector_entry_point`` of every id of a robot (``gym.make_vec`` passes the id's kwargs,
-# an incline among them, but not the id).
-hopper_vector_env = _vector_entry_point("MorphHopper-v1")
-walker_vector_env = _vector_entry_point("MorphWalker-v1")
-ant_vector_env = _vector_entry_point("MorphAnt-v1")
+def __getattr__(name: str) -> Any:
+    # The ``vector_entry_point`` of every id of a registered robot, by the name registration
+    # gives it (``hopper_vector_env``, ...): ``gym.make_vec`` passes the id's kwargs, an incline
+    # and a health rule among them, but not the id, so each robot has its own (PEP 562: made on
+    # first use, so that a robot registered later has one too).
+    for entry in robot_entries():
+        if name == vector_entry_point_name(entry.name):
+            make = _vector_entry_point(robot_env_ids(entry.name, VERSION)[0])
+            globals()[name] = make
+            return make
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

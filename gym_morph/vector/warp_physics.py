@@ -1,7 +1,8 @@
 """The MuJoCo Warp physics back end: every body of a batch stepped in one call, on a GPU.
 
-The back end of the engine (:mod:`gym_morph.vector.engine`) that ``engine="warp"`` picks:
-MuJoCo Warp (``mujoco_warp``, on NVIDIA's Warp) steps all the worlds of one model in one call,
+The :class:`~gym_morph.vector.physics.PhysicsBackend` of the ``warp`` engine
+(:mod:`gym_morph.vector.engine_registry`), which ``engine="warp"`` picks for every robot: MuJoCo
+Warp (``mujoco_warp``, on NVIDIA's Warp) steps all the worlds of one model in one call,
 and its model fields whose shape starts with ``*`` (the body poses, masses, inertias, geom sizes
 and bounds, ``qpos0`` and what ``mj_setConst`` derives from them) take a leading per-world
 dimension: a batch of different bodies of one topology without recompiling.
@@ -47,6 +48,8 @@ from gym_morph.envs.base import INSTABILITY_WARNINGS, MorphMujocoEnv
 
 #: How to install the back end.
 INSTALL = 'pip install "gym-morph[warp]"'
+#: The import names of the packages it needs (the ``warp`` extra).
+REQUIRES = ("warp", "mujoco_warp")
 
 #: The ``MjModel`` fields that a design writes (:class:`~gym_morph.build.DesignWriter.apply`
 #: and the ``mj_setConst`` it runs), copied into each env's world. ``tests/gym_morph/vector/
@@ -88,7 +91,7 @@ _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 def warp_available() -> bool:
     """Whether MuJoCo Warp is installed (the ``warp`` extra)."""
-    return all(importlib.util.find_spec(name) is not None for name in ("warp", "mujoco_warp"))
+    return all(importlib.util.find_spec(name) is not None for name in REQUIRES)
 
 
 def _import_warp() -> tuple[Any, Any]:
@@ -116,13 +119,12 @@ def resolve_device(device: str | None) -> Any:
         raise ValueError(f"device={device!r}: {err}; this machine has {names}") from None
 
 
-class _WarpPhysics:
+class WarpPhysics:
     """Steps the envs' simulations as the worlds of one MuJoCo Warp model, on one device.
 
-    The interface of the other back ends (:attr:`arrays`, :meth:`gather`, :meth:`step`,
-    :meth:`reclaim`, :meth:`sync`, :meth:`close`): :attr:`arrays` holds, per env, float64 copies
-    of the fields the robot's step reads and MuJoCo's three instability counters, current after
-    every step and reset. :meth:`sync` writes an env's state into its own ``MjData`` (and runs
+    A :class:`~gym_morph.vector.physics.PhysicsBackend`: :attr:`arrays` holds, per env, float64
+    copies of the fields the robot's step reads and MuJoCo's three instability counters, current
+    after every step and reset. :meth:`sync` writes an env's state into its own ``MjData`` (and runs
     ``mj_forward`` and ``mj_rnePostConstraint``) before the env is handed out; its ``MjData``
     is taken back before the next step, so that a state written to it is the simulation's.
 
@@ -133,6 +135,16 @@ class _WarpPhysics:
             interface; :attr:`n_threads` is 1).
         device: Warp's device, from :func:`resolve_device`.
     """
+
+    arrays: dict[str, NDArray]
+    n_threads: int
+
+    @classmethod
+    def supports(cls, fields: frozenset[str]) -> bool:
+        """Any fields: they are read from Warp's data after each step (``cfrc_ext`` and
+        ``cfrc_int`` after ``rne_postconstraint``, which the step runs when the robot reads
+        them)."""
+        return True
 
     def __init__(
         self,
@@ -372,3 +384,7 @@ class _WarpPhysics:
     def close(self) -> None:
         """Free the device's arrays."""
         self._graph = self._model = self._data = None
+
+
+#: The name of the previous release (kept importing).
+_WarpPhysics = WarpPhysics

@@ -1,17 +1,16 @@
 """Models from designs: the fast writer equals a full compile; geometry follows the design."""
 
-import os
-
-import gymnasium
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
 from gym_morph.build import DesignWriter, compile_design, model_differences
+from gym_morph.robot_registry import robot_entries, robot_entry
 from gym_morph.robots import get_robot
 
-ROBOTS = ["Hopper", "Walker", "Ant"]
-V5_XML = {"Hopper": "hopper.xml", "Walker": "walker2d_v5.xml", "Ant": "ant.xml"}
+#: Every registered robot (a new one is tested here with no edit).
+ROBOTS = [entry.name for entry in robot_entries()]
 
 
 def designs(space, seed=0):
@@ -30,8 +29,9 @@ def designs(space, seed=0):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_default_design_compiles_to_the_v5_model(robot):
     r = get_robot(robot)
-    path = os.path.join(os.path.dirname(gymnasium.__file__), "envs/mujoco/assets", V5_XML[robot])
-    v5 = mujoco.MjModel.from_xml_path(path)
+    twin = gym.make(robot_entry(robot).twin)  # its model is the twin's XML
+    v5 = mujoco.MjModel.from_xml_path(twin.unwrapped.fullpath)
+    twin.close()
     assert model_differences(compile_design(r, r.design_space.default), v5) == {}
 
 
@@ -146,7 +146,12 @@ def _ant_rest_height(robot, x):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_start_keeps_default_ground_clearance(robot, incline):
     r = get_robot(robot)
-    clearance = {"Hopper": 0.04, "Walker": 0.04, "Ant": 0.5}[robot]
+    clearance = {"Hopper": 0.04, "Walker": 0.04, "Ant": 0.5}.get(robot)
+    if clearance is None:  # a robot of its own: the clearance of its default design
+        model = compile_design(r, r.design_space.default, incline)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        clearance = min(_lowest_point(model, data, g) for g in range(1, model.ngeom))
     for name, x in designs(r.design_space).items():
         model = compile_design(r, x, incline)
         data = mujoco.MjData(model)

@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import gym_morph
 from gym_morph import UniformDesignSampler
+from gym_morph.robot_registry import robot_entries
 
 ENV_IDS = list(gym_morph.ENV_IDS)
 LEVEL_IDS = [i for i in ENV_IDS if "-Incline-" not in i]
@@ -231,7 +232,7 @@ def test_gymnasium_async_vector_env_reports_each_envs_design():
         venv.close()
 
 
-@pytest.mark.parametrize("robot", ["Hopper", "Walker", "Ant"])
+@pytest.mark.parametrize("robot", [entry.name for entry in robot_entries()])
 def test_passive_robot_goes_downhill_on_the_incline(robot):
     final_x = {}
     for suffix in ("", "-Incline"):

@@ -15,6 +15,7 @@ from gym_morph.registration import (
     MAX_EPISODE_STEPS,
     VECTOR_ENTRY_POINTS,
 )
+from gym_morph.robot_registry import robot_entries
 from gym_morph.vector import MorphVectorEnv
 
 ENV_IDS = list(gym_morph.ENV_IDS)
@@ -23,7 +24,9 @@ ENV_IDS = list(gym_morph.ENV_IDS)
 def test_every_id_is_registered_with_a_time_limit():
     for version, ids in ((1, ENV_IDS), (0, DEPRECATED_ENV_IDS)):
         assert sorted(ids) == sorted(
-            f"Morph{r}{s}-v{version}" for r in ("Hopper", "Walker", "Ant") for s in ("", "-Incline")
+            f"Morph{entry.name}{s}-v{version}"
+            for entry in robot_entries()
+            for s in ("", "-Incline")
         )
     for env_id in [*ENV_IDS, *DEPRECATED_ENV_IDS]:
         assert gym.spec(env_id).max_episode_steps == 1000

@@ -4,18 +4,18 @@ import numpy as np
 import pytest
 
 from gym_morph.vector import batchable, default_threads
-from gym_morph.vector.batched_physics import _BatchedPhysics
+from gym_morph.vector.batched_physics import BatchedPhysics
 from gym_morph.vector.sb3 import MorphVecEnv
-from gym_morph.vector.threaded_physics import _ThreadedPhysics
+from gym_morph.vector.threaded_physics import ThreadedPhysics
 from tests.gym_morph.vector.compare import assert_same, reference
 
 
 @pytest.mark.parametrize(
     "env_id, engine",
     [
-        ("MorphHopper-v1", _BatchedPhysics),
-        ("MorphWalker-Incline-v1", _BatchedPhysics),
-        ("MorphAnt-v1", _ThreadedPhysics),  # its step reads cfrc_ext: not a state-row field
+        ("MorphHopper-v1", BatchedPhysics),
+        ("MorphWalker-Incline-v1", BatchedPhysics),
+        ("MorphAnt-v1", ThreadedPhysics),  # its step reads cfrc_ext: not a state-row field
     ],
 )
 @pytest.mark.heavy

@@ -24,7 +24,7 @@ from scipy import stats
 from gym_morph import UniformDesignSampler
 from gym_morph.registration import ENV_IDS
 from gym_morph.vector import warp_physics
-from gym_morph.vector.engine import _Batch
+from gym_morph.vector.engine import Batch
 from gym_morph.vector.sb3 import MorphVecEnv
 from gym_morph.vector.vector_env import MorphVectorEnv
 from gym_morph.vector.warp_physics import DESIGN_FIELDS, NOT_IN_WARP, warp_available
@@ -96,7 +96,7 @@ def _distances(env_id, n=8, steps=50, seed=0):
     """Per env step, the largest distance so far of Warp's and of float32 MuJoCo's state
     (qpos, qvel) from MuJoCo's, over ``n`` different bodies stepped with random actions."""
     designs = _bodies(env_id, n, seed)
-    batch = _Batch(env_id, n, 1, None, {}, "warp", "cpu")
+    batch = Batch(env_id, n, n_threads=1, engine="warp", device="cpu")
     exact = [gym.make(env_id).unwrapped for _ in range(n)]
     rounded = [gym.make(env_id).unwrapped for _ in range(n)]
     for i, design in enumerate(designs):
