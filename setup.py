@@ -4,7 +4,7 @@ from setuptools import find_packages, setup
 
 setup(
     name="gym-morph",
-    version="0.1.0",
+    version="0.2.0",
     description=(
         "Design-parameterized MuJoCo locomotion envs (Hopper, Walker, Ant) and joint "
         "design-control optimization"

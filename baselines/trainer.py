@@ -80,8 +80,9 @@ def train_fixed_design(
         ``eval_seeds`` and ``extra``).
     """
     setup = lifecycle.resolve(
-        env_id, total_timesteps, seed, out, preset, {**overrides, "n_envs": n_envs}, vec,
-        "auto", None, eval_envs, env_kwargs, method=method, design=design,
+        env_id, total_timesteps, seed=seed, out=out, preset=preset,
+        overrides={**overrides, "n_envs": n_envs}, vec=vec, resume="auto", checkpoint_every=None,
+        eval_envs=eval_envs, env_kwargs=env_kwargs, method=method, design=design,
         evaluation=evaluation, extra=extra,
     )  # fmt: skip
     return lifecycle.run(setup, command, torch_threads=torch_threads, logs=("csv",))

@@ -77,7 +77,7 @@ def main() -> None:
     print(
         f"{args.env}, preset {args.preset} ({preset.n_envs} envs x {preset.n_steps} steps, "
         f"{preset.n_epochs} epochs), {args.repeats} chunks of {args.chunk} steps, medians; "
-        f"{callback.design_updates} design updates"
+        f"{callback.learner.design_updates} design updates"
     )
     print("| plain PPO steps/s | co-design steps/s | ratio |")
     print("|---|---|---|")

@@ -62,7 +62,7 @@ def _train(env_id: str, timesteps: int, seed: int, out: str, null: bool) -> str:
 
     def permute(cd):
         if null:
-            cd.return_permutation = np.random.default_rng(10_000 + seed)
+            cd.learner.return_permutation = np.random.default_rng(10_000 + seed)
         return []
 
     codesign.train(

@@ -13,7 +13,12 @@ One module per concept:
 
 - :mod:`codesign.distribution`: the design mixture, its REINFORCE-Adam optimizer, and the
   sampler the training envs draw bodies from;
-- :mod:`codesign.callback`: the co-design optimizer as an SB3 callback;
+- :mod:`codesign.design_learner`: what a design learner answers (a Protocol), and the registry
+  of them; :mod:`codesign.mixture_learner` (the paper's mixture and its controls),
+  :mod:`codesign.fixed_design` (one body), :mod:`codesign.examples.cem` (a plugin's example);
+- :mod:`codesign.callback`: the SB3 callback that drives a design learner, composing
+  :mod:`codesign.clock` (the schedule's phases), :mod:`codesign.pruning` and
+  :mod:`codesign.histograms`;
 - :mod:`codesign.learners`: the SB3 and sb3-contrib learners a run can use;
 - :mod:`codesign.presets`: every hyperparameter (presets, schedule) and ``resolve_settings``;
 - :mod:`codesign.evaluation`: the evaluation protocol, its constants and episode runner;
@@ -28,7 +33,15 @@ One module per concept:
 - :mod:`codesign.plots`, :mod:`codesign.render`, :mod:`codesign.cli`: pictures, gaits, command.
 """
 
-from codesign.callback import CoDesignCallback
+from codesign.callback import CoDesignCallback, DesignCallback
+from codesign.design_learner import (
+    DESIGN_LEARNERS,
+    BaseDesignLearner,
+    DesignLearner,
+    DesignLearnerEntry,
+    get_design_learner,
+    register_design_learner,
+)
 from codesign.distribution import Adam, AdamConfig, DesignDistribution, MixtureSampler
 from codesign.evaluation import (
     EVAL_DETERMINISTIC,
@@ -48,7 +61,12 @@ from codesign.training import train
 __all__ = [
     "Adam",
     "AdamConfig",
+    "BaseDesignLearner",
     "CoDesignCallback",
+    "DESIGN_LEARNERS",
+    "DesignCallback",
+    "DesignLearner",
+    "DesignLearnerEntry",
     "DesignDistribution",
     "EVAL_DETERMINISTIC",
     "EVAL_ENVS",
@@ -65,8 +83,10 @@ __all__ = [
     "build_model",
     "evaluate",
     "evaluate_design",
+    "get_design_learner",
     "get_learner",
     "get_preset",
+    "register_design_learner",
     "resolve_settings",
     "train",
 ]

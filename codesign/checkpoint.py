@@ -76,6 +76,18 @@ def checkpoint_state(run: RunDir) -> dict[str, Any]:
     return read_json(_checkpoint_file(run, STATE), advice)
 
 
+def check_checkpoint(run: RunDir) -> dict[str, Any]:
+    """The checkpoint's state, once every file a resume loads is there (before any work).
+
+    Raises:
+        RunDirError: If there is no checkpoint, or a file of it is missing or its state damaged.
+    """
+    state = checkpoint_state(run)
+    for name in (VEC_NORMALIZE, MODEL, TORCH_RNG):
+        _checkpoint_file(run, name)
+    return state
+
+
 def load_checkpoint(run: RunDir, venv: Any, algo: type | None = None) -> tuple[Any, Any, dict]:
     """Restore the run's checkpoint onto ``venv`` (the raw training envs), and torch's RNG.
 

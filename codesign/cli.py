@@ -27,14 +27,16 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from codesign.envs import AUTO_VEC, DEFAULT_VEC, VECS
+from codesign.envs import AUTO_VEC, DEFAULT_VEC, TORCH_THREADS, VECS
 from codesign.evaluation import EVAL_EPISODES
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from codesign.rundir import RunDirError
 from gym_morph.registration import MAX_EPISODE_STEPS
 
 
 class ProgressBar(BaseCallback):
-    """A tqdm bar over training steps, showing the phase, alive components and recent return."""
+    """A tqdm bar over training steps, showing the phase, a mixture's alive components and the
+    recent return (``codesign``: the run's :class:`~codesign.callback.DesignCallback`)."""
 
     def __init__(self, total: int, codesign) -> None:
         super().__init__()
@@ -68,9 +70,12 @@ class ProgressBar(BaseCallback):
         returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
         # Not drawn here (an off-policy learner starts a rollout every step): the bar redraws
         # itself at most every half second.
+        shown: dict[str, Any] = {"phase": phase}
+        distribution = getattr(cd.learner, "distribution", None)  # a mixture's
+        if distribution is not None:
+            shown["alive"] = distribution.n_alive
         self.bar.set_postfix(
-            phase=phase,
-            alive=cd.distribution.n_alive,
+            **shown,
             ret=f"{sum(returns) / len(returns):.0f}" if returns else "-",
             eval_steps=cd.eval_timesteps,
             refresh=False,
@@ -267,7 +272,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``codesign`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     # Imported here so that `codesign --help` answers at once.
-    from codesign import reevaluation, training
+    from codesign import lifecycle, reevaluation, training
 
     if args.command == "render":
         from codesign.render import render_gait
@@ -324,7 +329,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
     try:
-        result = training.train(
+        # Every check first: bad input is refused here, before any work. An error raised by
+        # the run itself is not caught below, and keeps its traceback.
+        setup = training.prepare(
             args.env_id,
             args.timesteps,
             seed=args.seed,
@@ -333,12 +340,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             vec=args.vec,
             resume=args.resume,
             checkpoint_every=args.checkpoint_every,
-            callbacks=lambda codesign: [ProgressBar(args.timesteps, codesign)],
-            command=["codesign", *(argv if argv is not None else sys.argv[1:])],
             env_kwargs=args.env_kwargs,
             **preset_overrides(args),
         )
     except ValueError as err:
+        print(f"codesign train: error: {err}", file=sys.stderr)
+        return 2
+    try:
+        result = lifecycle.run(
+            setup,
+            ["codesign", *(argv if argv is not None else sys.argv[1:])],
+            callbacks=lambda codesign: [ProgressBar(args.timesteps, codesign)],
+            torch_threads=TORCH_THREADS,
+        )
+    except RunDirError as err:  # a run directory found damaged only as it is read
         print(f"codesign train: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -283,7 +283,7 @@ class AdamConfig:
     Attributes:
         lr: Initial learning rate, decayed linearly to 0 over the design-update phase when
             ``linear_decay``; None is the step-size rule of
-            :meth:`codesign.callback.CoDesignCallback.design_lr` (``linear_decay`` is then
+            :meth:`codesign.mixture_learner.MixtureLearner.design_lr` (``linear_decay`` is then
             ignored).
         betas: Adam's moment decay rates.
         eps: Adam's epsilon.

@@ -106,7 +106,7 @@ def _wrappers_vec(vec_class: type[VecEnv], env_id: str, n_envs: int, **env_kwarg
 
 
 #: The vector envs a run can train on, by name: ``batch`` steps all bodies in one call
-#: (:class:`gym_morph.vector.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
+#: (:class:`gym_morph.vector.sb3.MorphVecEnv`, the Morph envs only, bit-identical to ``dummy``);
 #: ``dummy`` and ``subproc`` are SB3's DummyVecEnv and SubprocVecEnv over Monitor-wrapped envs,
 #: for any env with the design API; ``warp`` is ``batch`` on MuJoCo Warp's engine (float32, every
 #: body in one call on a GPU where there is one; ``pip install "gym-morph[warp]"``). Each builds

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from codesign.envs import make_env
 from gym_morph.vector import batchable
-from gym_morph.vector.engine import _Batch
+from gym_morph.vector.engine import Batch
 
 #: Final evaluation: episodes of the final design under the final policy (the paper's 100).
 EVAL_EPISODES = 100
@@ -180,7 +180,7 @@ class BatchedEpisodeRunner(EpisodeRunner):
     ) -> None:
         _check_n_envs(n_envs)
         # One thread: evaluation runs inside a training process that has one core of its own.
-        self.batch = _Batch(env_id, n_envs, 1, None, dict(env_kwargs or {}))
+        self.batch = Batch(env_id, n_envs, n_threads=1, env_kwargs=env_kwargs)
         self.actions = np.zeros((self.batch.n, *self.batch.envs[0].action_space.shape))
 
     @property
@@ -397,3 +397,70 @@ def _protocol_scores(
         "stochastic_return_std": None,
         "timesteps_eval": int(lengths.sum()),
     }
+
+
+class DesignEpisodes:
+    """The episodes a design learner runs to choose (pruning, reward histograms), on separate
+    evaluation envs, with the training policy; it counts their steps.
+
+    Args:
+        make_env: Builds one evaluation env (:func:`episode_runner` picks the runner).
+        n_envs: Evaluation envs stepped in lockstep.
+        deterministic: Whether the policy acts with its mean action.
+        rng: Draws the episodes' reset seeds from :data:`SELECTION_SEEDS`: never those of a
+            final score.
+    """
+
+    def __init__(
+        self,
+        make_env: Callable[[], gym.Env],
+        n_envs: int,
+        deterministic: bool,
+        rng: np.random.Generator,
+    ) -> None:
+        self.make_env = make_env
+        self.n_envs = n_envs
+        self.deterministic = deterministic
+        self.rng = rng
+        self.timesteps = 0
+        self._runner: EpisodeRunner | None = None
+
+    def run(self, designs: NDArray[np.float64], model: Any) -> tuple[NDArray, NDArray]:
+        """``(returns, lengths)`` of one episode of ``model``'s policy per design."""
+        if self._runner is None:
+            self._runner = episode_runner(self.make_env, self.n_envs)
+        returns, lengths = self._runner.run(
+            list(designs), policy_actor(model, self.deterministic), self.rng
+        )
+        self.timesteps += int(lengths.sum())
+        return returns, lengths
+
+    def close(self) -> None:
+        """Release the evaluation envs."""
+        if self._runner is not None:
+            self._runner.close()
+            self._runner = None
+
+
+def protocol_scores(
+    model: Any,
+    env_id: str,
+    design: NDArray[np.float64],
+    settings: Any,
+    *,
+    eval_envs: int,
+    seed: int,
+    evaluation: str,
+    env_kwargs: Mapping[str, Any],
+    normalizer: Any = None,
+) -> dict[str, Any]:
+    """A finished run's score by the protocol: :func:`final_scores` on the final-score seeds, or
+    (``evaluation="selection"``, a search's trial) :func:`selection_scores`, each from the run's
+    seed and its offset. ``normalizer``: the observation statistics of a loaded policy (None:
+    the model's env's)."""
+    score = final_scores if evaluation == "final" else selection_scores
+    offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
+    return score(
+        model, env_id, design, settings, eval_envs, seed + offset, normalizer=normalizer,
+        env_kwargs=env_kwargs,
+    )  # fmt: skip

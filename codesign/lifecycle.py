@@ -4,9 +4,11 @@ A run goes through four stages: :func:`resolve` (settings from a preset and over
 the run directory when resuming; every check before anything is built), :func:`_build` (the
 envs, the learner, restored from the checkpoint when resuming, and the run directory),
 :func:`_learn` (the learner with its callbacks and periodic checkpoints; Ctrl-C saves one) and
-:func:`_finish` (the final score and ``final.json``). :func:`run` does all four.
-:func:`codesign.training.train` is this lifecycle with the co-design callback;
-:func:`baselines.trainer.train_fixed_design` is it on one body. Both resume after a kill from
+:func:`_finish` (the final score and ``final.json``). :func:`run` does all four. The run's
+bodies come from its design learner (:mod:`codesign.design_learner`), which the lifecycle asks
+for them, for its state and for the final design: :func:`codesign.training.train` is this
+lifecycle with the settings' design learner; :func:`baselines.trainer.train_fixed_design` is it
+with :class:`~codesign.fixed_design.FixedDesign`, one body. Both resume after a kill from
 their last checkpoint. :func:`build_model` is the one place where the learner, its policy and
 its observation scaling are set up.
 """
@@ -31,8 +33,10 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv
 
-from codesign.checkpoint import load_checkpoint, save_checkpoint
+from codesign.callback import DesignCallback
+from codesign.checkpoint import check_checkpoint, load_checkpoint, save_checkpoint
 from codesign.config import make_config
+from codesign.design_learner import get_design_learner
 from codesign.envs import (
     DesignVecNormalize,
     check_design_env,
@@ -41,15 +45,11 @@ from codesign.envs import (
     resolve_vec,
 )
 from codesign.episodes import EpisodeLog
-from codesign.evaluation import (
-    DESIGN_EVAL_SEED_OFFSET,
-    FINAL_EVAL_SEED_OFFSET,
-    final_scores,
-    selection_scores,
-)
+from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, EvalEnv, protocol_scores
+from codesign.fixed_design import FixedDesign
 from codesign.presets import Preset, resolve_settings
 from codesign.record import RunResult, make_result
-from codesign.rundir import EPISODES, RunDir, RunDirError
+from codesign.rundir import EPISODES, RunDir, RunDirError, read_json, write_json_atomic
 from gym_morph import DesignSpace
 
 logger = logging.getLogger(__name__)
@@ -62,17 +62,23 @@ CHECKPOINTS_PER_RUN = 10
 #: (a search's trial, scored again on fresh seeds if it is chosen).
 EVALUATIONS = ("final", "selection")
 
+#: The wall time a run's attempts have spent, kept up to date while it runs: ``wall_time_s``
+#: (over every attempt, a resumed run's included) and ``attempts``.
+WALL_TIME = "wall_time.json"
+
 #: What must equal for a fixed-design run to continue the unfinished run in its directory.
 _SAME_RUN_KEYS = ("env_id", "method", "seed", "total_timesteps", "design", "preset")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Setup:
     """Everything a run is made from, resolved and validated before anything is built.
 
     Attributes:
         env_id: The Gymnasium id.
-        method: ``codesign``, or a fixed-design method (``default``, ``retrain``, a search's).
+        method: The method recorded in ``config.json`` and ``final.json``: a design learner's
+            (``codesign``, ``null``, ``frozen``, a plugin's), or a fixed-design method
+            (``default``, ``retrain``, a search's).
         total_timesteps: The training budget.
         seed: Seeds the learner, the envs and the evaluations.
         vec: The training vector env (:func:`codesign.envs.resolve_vec`).
@@ -82,11 +88,13 @@ class Setup:
         space: The env's design space.
         run: The run directory, or None.
         resume: Whether the run continues from the checkpoint in ``run``.
-        design: The body of a fixed-design run (physical units); None for co-design.
+        design: The body of a fixed-design run (physical units); None when a design learner
+            (the settings' ``design_learning``) moves it.
         evaluation: One of :data:`EVALUATIONS`.
         extra: More keys for ``config.json`` and the record (a trial id, a retrain's source).
         env_kwargs: Keywords of every env of the run.
-        wall_time_before_s: Wall time spent before the last resume.
+        wall_time_before_s: Wall time the run's earlier attempts spent (a resumed run's).
+        attempt: Which attempt at the run this is (1: the first).
     """
 
     env_id: str
@@ -105,16 +113,45 @@ class Setup:
     extra: dict[str, Any] = dataclasses.field(default_factory=dict)
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     wall_time_before_s: float = 0.0
+    attempt: int = 1
 
     @property
-    def codesign(self) -> bool:
-        """Whether the body is learned (else it is :attr:`design`)."""
-        return self.design is None
+    def fixed(self) -> bool:
+        """Whether the run trains on one body (:attr:`design`) rather than a learned one."""
+        return self.design is not None
+
+    def design_learner(self) -> Any:
+        """What gives the run its bodies: :class:`~codesign.fixed_design.FixedDesign`, or the
+        :class:`~codesign.callback.DesignCallback` of the settings' ``design_learning``
+        (seeded by the run's seed)."""
+        if self.fixed:
+            return FixedDesign(self.design)
+        entry = get_design_learner(self.settings.design_learning)
+        return DesignCallback(
+            entry.builder(), self.space, self.total_timesteps,
+            EvalEnv(self.env_id, self.env_kwargs), settings=self.settings,
+            eval_envs=self.eval_envs, run_dir=self.run, seed=self.seed + DESIGN_EVAL_SEED_OFFSET,
+            run_seed=self.seed, prunes=entry.prunes,
+        )  # fmt: skip
+
+    def config_fields(self) -> dict[str, Any]:
+        """The run's own keys of ``config.json``: a fixed-design run's body and the seeds it
+        is scored on, and :attr:`extra`."""
+        extra = dict(self.extra)
+        if self.fixed:
+            extra["design"] = self.space.as_dict(self.design)
+            extra.setdefault("eval_seeds", self.evaluation)
+        return extra
+
+    def result_fields(self) -> dict[str, Any]:
+        """The run's own keys of ``final.json`` (a fixed-design run's seeds and extra)."""
+        return {"eval_seeds": self.evaluation, **self.extra} if self.fixed else {}
 
 
 def resolve(
     env_id: str,
     total_timesteps: int,
+    *,
     seed: int,
     out: str | None,
     preset: str | Preset | Mapping[str, Any],
@@ -124,7 +161,7 @@ def resolve(
     checkpoint_every: int | None,
     eval_envs: int,
     env_kwargs: Mapping[str, Any] | None = None,
-    method: str = "codesign",
+    method: str | None = None,
     design: Any = None,
     evaluation: str = "final",
     extra: Mapping[str, Any] | None = None,
@@ -135,7 +172,9 @@ def resolve(
         resume: True: continue the run in ``out`` (it must be there, unfinished); False: ``out``
             must not exist; ``"auto"`` (fixed-design runs): continue the unfinished run in
             ``out`` if it is the same run, else start it (again) there.
-        method: ``codesign`` learns the body; any other method trains on ``design``.
+        method: None: the settings' design learner (``design_learning``) moves the body, and
+            the run records that learner's method (``codesign`` for ``reinforce``); a
+            fixed-design method (``default``, ``retrain``, a search's) trains on ``design``.
         design: A fixed-design run's body (array or dict, physical units; None: the default).
 
     Other arguments are those of :func:`codesign.training.train` and
@@ -153,8 +192,8 @@ def resolve(
     total_timesteps = int(total_timesteps)
     if total_timesteps <= 0:
         raise ValueError(f"total_timesteps={total_timesteps} must be positive")
-    wall_time_before_s = 0.0
-    fixed = method != "codesign"
+    wall_time_before_s, attempt = 0.0, 1
+    fixed = method is not None
     if resume == "auto":
         resume = run is not None and _same_unfinished_run(
             run, env_id, method, seed, total_timesteps, preset, overrides, design, env_kwargs
@@ -172,6 +211,8 @@ def resolve(
             )
         if run.is_finished:
             raise RunDirError(f"{out} has already finished (final.json exists)")
+        if run.has_checkpoint:
+            check_checkpoint(run)  # a damaged one is refused here, before anything is built
         settings = resolve_settings(config["preset"])
         given = {k: v for k, v in overrides.items() if v is not None}
         changed = {k for k, v in given.items() if settings.replace(**{k: v}) != settings}
@@ -191,7 +232,8 @@ def resolve(
         seed, vec = int(config["seed"]), config.get("vec", vec)
         checkpoint_every = config.get("checkpoint_every", checkpoint_every)
         eval_envs = int(config.get("eval_envs", eval_envs))
-        wall_time_before_s = float(config.get("wall_time_before_s", 0.0))
+        wall_time_before_s, attempts = wall_time_spent(run)
+        attempt = attempts + 1
     else:
         settings = resolve_settings(preset, **overrides)
         if run is not None and os.path.exists(run.path) and not fixed:
@@ -209,6 +251,7 @@ def resolve(
                 f"({settings.algo}: {settings.rollout_size} steps)"
             )
     else:
+        method = get_design_learner(settings.design_learning).method
         settings.schedule.validate(total_timesteps, settings.rollout_size)
     vec = resolve_vec(env_id, vec)
     if eval_envs < 1:
@@ -219,9 +262,10 @@ def resolve(
     if checkpoint_every <= 0:
         raise ValueError(f"checkpoint_every={checkpoint_every} must be positive")
     return Setup(
-        env_id, method, total_timesteps, int(seed), vec, checkpoint_every, eval_envs, settings,
-        space, run, bool(resume), x, evaluation, dict(extra or {}), env_kwargs,
-        wall_time_before_s,
+        env_id=env_id, method=method, total_timesteps=total_timesteps, seed=int(seed), vec=vec,
+        checkpoint_every=checkpoint_every, eval_envs=eval_envs, settings=settings, space=space,
+        run=run, resume=bool(resume), design=x, evaluation=evaluation, extra=dict(extra or {}),
+        env_kwargs=env_kwargs, wall_time_before_s=wall_time_before_s, attempt=attempt,
     )  # fmt: skip
 
 
@@ -269,21 +313,21 @@ def _json_equal(a: Any, b: Any) -> bool:
 def run(
     setup: Setup,
     command: list[str] | None = None,
-    make_codesign: Callable[[Setup], Any] | None = None,
+    *,
     callbacks: Callable[[Any], list[BaseCallback]] | None = None,
     torch_threads: int | None = None,
     logs: tuple[str, ...] = ("csv", "tensorboard"),
 ) -> RunResult:
     """Build, learn, checkpoint, score: the whole run of ``setup``.
 
+    The run's bodies come from its design learner (:meth:`Setup.design_learner`): it installs
+    them in the training envs, its state goes into every checkpoint, and the run ends on, and
+    is scored on, its final design.
+
     Args:
         setup: From :func:`resolve`.
         command: The command line to record in ``config.json``.
-        make_codesign: Builds the co-design callback from the setup (co-design runs only); it
-            gives the bodies of training (``install``), a state to checkpoint (``state_dict``)
-            and the final body (``final_design``).
-        callbacks: Builds more SB3 callbacks (a progress bar) from the co-design callback (None
-            for a fixed-design run).
+        callbacks: Builds more SB3 callbacks (a progress bar) from the design learner.
         torch_threads: ``torch.set_num_threads`` for this process (None leaves it).
         logs: SB3 logger formats written into the run directory.
 
@@ -293,21 +337,22 @@ def run(
     start = time.perf_counter() - setup.wall_time_before_s
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
-    codesign = make_codesign(setup) if make_codesign is not None else None
-    model = _build(setup, command, codesign, logs)
+    designer = setup.design_learner()
+    model = _build(setup, command, designer, logs)
     venv = model.get_env()
     try:
         # Every training episode into episodes.csv; on a resume the log first drops the rows
         # of the steps after the checkpoint, which are run again.
         extra: list[BaseCallback] = [EpisodeLog(setup.run, setup.space)] if setup.run else []
-        extra += callbacks(codesign) if callbacks is not None else []
-        _learn(model, codesign, setup, start, extra)
-        return _finish(model, codesign, setup, start)
+        extra += callbacks(designer) if callbacks is not None else []
+        _learn(model, designer, setup, start, extra)
+        return _finish(model, designer, setup, start)
     finally:
+        _note_wall_time(setup, start)
         venv.close()
 
 
-def _build(setup: Setup, command: list[str] | None, codesign: Any, logs: tuple[str, ...]):
+def _build(setup: Setup, command: list[str] | None, designer: Any, logs: tuple[str, ...]):
     """The envs and the learner (restored when resuming), and the run directory.
 
     The run directory appears only once everything is built, so that a setup error leaves
@@ -318,12 +363,10 @@ def _build(setup: Setup, command: list[str] | None, codesign: Any, logs: tuple[s
         setup.env_id, s.n_envs, vec=setup.vec, seed=setup.seed, env_kwargs=setup.env_kwargs
     )
     try:
-        if setup.design is not None:
-            venv.env_method("set_design", setup.design)  # takes effect at learn()'s first reset
         if setup.resume and run is not None and run.has_checkpoint:
             model, venv, state = load_checkpoint(run, venv)
-            if codesign is not None:
-                codesign.load_state_dict(state["callback"])
+            # A fixed-design run's checkpoints hold no learner state.
+            designer.load_state_dict(state.get("callback", {}))
             model.num_timesteps = int(state["num_timesteps"])
         else:
             model = build_model(venv, s, setup.space.dim, setup.seed, setup.total_timesteps)
@@ -332,22 +375,18 @@ def _build(setup: Setup, command: list[str] | None, codesign: Any, logs: tuple[s
             if setup.resume:
                 run.keep_progress()
             else:
-                extra = dict(setup.extra)
-                if setup.design is not None:
-                    extra["design"] = setup.space.as_dict(setup.design)
-                if setup.method != "codesign":
-                    extra.setdefault("eval_seeds", setup.evaluation)
                 config = make_config(
                     setup.env_id, setup.method, setup.seed, setup.total_timesteps, s,
                     setup.space, command, env_kwargs=setup.env_kwargs, vec=setup.vec,
-                    checkpoint_every=setup.checkpoint_every, eval_envs=setup.eval_envs, **extra,
+                    checkpoint_every=setup.checkpoint_every, eval_envs=setup.eval_envs,
+                    **setup.config_fields(),
                 )  # fmt: skip
                 if run.exists():
                     _clear_attempt(run)  # a fixed-design run that starts again in place
-                run.create(config, exist_ok=setup.method != "codesign")
+                run.create(config, exist_ok=setup.fixed)
             model.set_logger(configure(run.path, list(logs)))
-        if codesign is not None:
-            codesign.install(venv)
+        # Takes effect at learn()'s first reset.
+        designer.install(venv)
     except BaseException:
         venv.close()
         raise
@@ -361,7 +400,7 @@ def _clear_attempt(run: RunDir) -> None:
     if run.has_checkpoint:
         shutil.rmtree(run.checkpoint_dir)
     for name in os.listdir(run.path):
-        if name == EPISODES or name.startswith("progress.") or name.startswith("events.out"):
+        if name in (EPISODES, WALL_TIME) or name.startswith(("progress.", "events.out")):
             os.remove(run.file(name))
 
 
@@ -374,9 +413,14 @@ class _Checkpointer(BaseCallback):
     """
 
     def __init__(
-        self, save: Callable[[dict[str, Any]], None], every: int, snapshot: Callable[[], dict]
+        self,
+        save: Callable[[dict[str, Any]], None],
+        every: int,
+        snapshot: Callable[[], dict],
+        tick: Callable[[], None] = lambda: None,
     ) -> None:
         super().__init__()
+        self.tick = tick
         self.save = save
         self.every = every
         self.snapshot = snapshot
@@ -393,6 +437,7 @@ class _Checkpointer(BaseCallback):
         return True
 
     def _on_rollout_start(self) -> None:
+        self.tick()
         self.iteration_start = self.num_timesteps
         self.state = self.snapshot()
         if self.num_timesteps >= self.next:
@@ -401,23 +446,26 @@ class _Checkpointer(BaseCallback):
 
 
 def _learn(
-    model: BaseAlgorithm, codesign: Any, setup: Setup, start: float, callbacks: list[BaseCallback]
+    model: BaseAlgorithm, designer: Any, setup: Setup, start: float, callbacks: list[BaseCallback]
 ) -> None:
     """The learner and its callbacks to the budget, checkpointed; Ctrl-C saves one."""
 
     def save(state: dict[str, Any]) -> None:
         if setup.run is not None:
             record: dict[str, Any] = {"num_timesteps": int(model.num_timesteps)}
-            if codesign is not None:
+            if state:
                 record["callback"] = state
             record["wall_time_s"] = time.perf_counter() - start
             save_checkpoint(
                 setup.run, model, record, save_replay_buffer=setup.settings.save_replay_buffer
             )
 
-    snapshot = codesign.state_dict if codesign is not None else dict
-    checkpointer = _Checkpointer(save, setup.checkpoint_every, snapshot)
-    first = [codesign] if codesign is not None else []
+    snapshot = designer.state_dict
+    checkpointer = _Checkpointer(
+        save, setup.checkpoint_every, snapshot, tick=lambda: _note_wall_time(setup, start)
+    )
+    # A design learner that learns is driven from inside the learner, by its callback.
+    first = [designer] if isinstance(designer, BaseCallback) else []
     remaining = setup.total_timesteps - model.num_timesteps
     try:
         if remaining > 0:
@@ -438,14 +486,13 @@ def _learn(
     save(snapshot())
 
 
-def _finish(model: BaseAlgorithm, codesign: Any, setup: Setup, start: float) -> RunResult:
-    """The final score of the run's body (co-design: the mode design); ``final.json``."""
-    design = codesign.final_design() if codesign is not None else setup.design
+def _finish(model: BaseAlgorithm, designer: Any, setup: Setup, start: float) -> RunResult:
+    """The final score of the run's body (the design learner's final design); ``final.json``."""
+    design = designer.final_design()
     scores = protocol_scores(
-        model, setup.env_id, design, setup.settings, setup.eval_envs, setup.seed,
-        setup.evaluation, setup.env_kwargs,
+        model, setup.env_id, design, setup.settings, eval_envs=setup.eval_envs, seed=setup.seed,
+        evaluation=setup.evaluation, env_kwargs=setup.env_kwargs,
     )  # fmt: skip
-    extra = {} if setup.codesign else {"eval_seeds": setup.evaluation, **setup.extra}
     result = make_result(
         setup.env_id,
         setup.method,
@@ -454,9 +501,9 @@ def _finish(model: BaseAlgorithm, codesign: Any, setup: Setup, start: float) -> 
         scores,
         setup.settings.eval_episodes,
         timesteps_train=int(model.num_timesteps),
-        timesteps_eval_before=int(codesign.eval_timesteps) if codesign is not None else 0,
+        timesteps_eval_before=int(designer.eval_timesteps),
         wall_time_s=time.perf_counter() - start,
-        extra=extra,
+        extra=setup.result_fields(),
         run_dir=None if setup.run is None else setup.run.path,
     )
     if setup.run is not None:
@@ -464,27 +511,25 @@ def _finish(model: BaseAlgorithm, codesign: Any, setup: Setup, start: float) -> 
     return result
 
 
-def protocol_scores(
-    model: BaseAlgorithm,
-    env_id: str,
-    design: NDArray[np.float64],
-    settings: Preset,
-    eval_envs: int,
-    seed: int,
-    evaluation: str,
-    env_kwargs: Mapping[str, Any],
-    normalizer: Any = None,
-) -> dict[str, Any]:
-    """A finished run's score by the protocol: :func:`~codesign.evaluation.final_scores` on the
-    final-score seeds, or (``evaluation="selection"``, a search's trial)
-    :func:`~codesign.evaluation.selection_scores`, each from the run's seed and its offset.
-    ``normalizer``: the observation statistics of a loaded policy (None: the model's env's)."""
-    score = final_scores if evaluation == "final" else selection_scores
-    offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
-    return score(
-        model, env_id, design, settings, eval_envs, seed + offset, normalizer=normalizer,
-        env_kwargs=env_kwargs,
-    )  # fmt: skip
+def wall_time_spent(run: RunDir) -> tuple[float, int]:
+    """``(seconds, attempts)``: the wall time a run's attempts have spent so far, and how many
+    there were (:data:`WALL_TIME`; a run written before it: the time up to its last
+    checkpoint, in one attempt)."""
+    path = run.file(WALL_TIME)
+    if os.path.exists(path):
+        spent = read_json(path)
+        return float(spent["wall_time_s"]), int(spent["attempts"])
+    return float(run.config().get("wall_time_before_s", 0.0)), 1
+
+
+def _note_wall_time(setup: Setup, start: float) -> None:
+    # Kept up to date at every rollout and at the end, so that the time an attempt spent after
+    # its last checkpoint counts too when the run is resumed.
+    if setup.run is not None and setup.run.has_config:
+        write_json_atomic(
+            setup.run.file(WALL_TIME),
+            {"wall_time_s": time.perf_counter() - start, "attempts": setup.attempt},
+        )
 
 
 def build_model(

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.noise import NormalActionNoise
 
+from codesign.design_learner import DESIGN_LEARNERS, get_design_learner
 from codesign.distribution import INIT_STD, AdamConfig
 from codesign.evaluation import EVAL_DETERMINISTIC, EVAL_EPISODES, STOCHASTIC_EVAL_EPISODES
 from codesign.frozen import freeze, thaw
@@ -46,7 +47,8 @@ from codesign.learners import (
     parse_schedule,
 )
 
-#: What the design updates do (``Preset.design_learning``): ``reinforce`` is the method; the
+#: The paper's design learners (``Preset.design_learning``; every registered one is allowed,
+#: :data:`~codesign.design_learner.DESIGN_LEARNERS`): ``reinforce`` is the method; the
 #: other two are its controls, which keep everything else of a run. ``null`` permutes the
 #: returns of every design batch at random before the update (the design moves, by noise
 #: alone: what the schedule, pruning and the curriculum of bodies give without the signal);
@@ -220,9 +222,11 @@ class Preset:
             prunings together may spend on their episodes.
         histogram_designs: Designs per reward histogram.
         histogram_every: Steps between reward histograms (0: none).
-        design_learning: ``reinforce`` (the method), or a control: ``null`` (the returns of
-            every design batch permuted at random) or ``frozen`` (no design update, no
-            pruning); see :data:`DESIGN_LEARNINGS`.
+        design_learning: The design learner (a name of
+            :data:`~codesign.design_learner.DESIGN_LEARNERS`): ``reinforce`` (the method), a
+            control, ``null`` (the returns of every design batch permuted at random) or
+            ``frozen`` (no design update, no pruning), or a plugin's; see
+            :data:`DESIGN_LEARNINGS`.
         eval_episodes: Episodes of the final evaluation.
         eval_deterministic: The protocol's action mode: pruning, reward histograms and the
             final score act with the policy's mean action (False: sampled actions).
@@ -351,10 +355,11 @@ class Preset:
             raise ValueError(f"design_optim.lr={lr} must be positive (or None: the rule)")
         if not travel > 0:
             raise ValueError(f"design_optim.travel={travel} must be positive")
-        if self.design_learning not in DESIGN_LEARNINGS:
-            raise ValueError(
-                f"design_learning={self.design_learning!r} is not one of {list(DESIGN_LEARNINGS)}"
-            )
+        if self.design_learning not in DESIGN_LEARNERS:
+            try:
+                get_design_learner(self.design_learning)  # "module:name" registers it
+            except ValueError as err:
+                raise ValueError(f"design_learning={self.design_learning!r}: {err}") from None
         if not 0 < self.prune_budget < 1:
             raise ValueError(f"prune_budget={self.prune_budget} must be in (0, 1)")
 
@@ -516,7 +521,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "default": Preset(
         name="default",
-        # The step-size rule instead of a hand-set rate (CoDesignCallback.design_lr), with half a
+        # The step-size rule instead of a hand-set rate (MixtureLearner.design_lr), with half a
         # component's width per interval: at 1M steps a full width let single intervals carry
         # Hopper components to the bound of the foot (results/design-learning/README.md, arms (d)
         # and (e)).

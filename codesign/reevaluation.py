@@ -14,21 +14,24 @@ from typing import Any
 
 import numpy as np
 
+from codesign.callback import DesignCallback
 from codesign.checkpoint import (
     checkpoint_state,
     load_final_policy,
     load_policy,
     restore_torch_rng,
 )
-from codesign.distribution import DesignDistribution
+from codesign.design_learner import get_design_learner
 from codesign.envs import check_design_env
 from codesign.evaluation import (
+    DESIGN_EVAL_SEED_OFFSET,
     EVAL_DETERMINISTIC,
     EVAL_ENVS,
     EVAL_EPISODES,
+    EvalEnv,
     evaluate_design,
+    protocol_scores,
 )
-from codesign.lifecycle import protocol_scores
 from codesign.presets import resolve_settings
 from codesign.record import RunResult, make_result
 from codesign.rundir import FINAL, RunDir, RunDirError
@@ -97,10 +100,14 @@ def rewrite_final(run_dir: str) -> RunResult:
     env_kwargs = dict(config.get("env_kwargs") or {})
     settings = resolve_settings(config["preset"])
     space = check_design_env(env_id, env_kwargs)
-    if method == "codesign":
-        distribution = DesignDistribution.from_dict(state["callback"]["distribution"])
-        design = space.denormalize(distribution.mode())
-        eval_before = int(state["callback"]["eval_timesteps"])
+    if "design" not in config:  # the body was learned: its learner's final design
+        entry = get_design_learner(settings.design_learning)
+        designer = DesignCallback(
+            entry.builder(), space, total, EvalEnv(env_id, env_kwargs), settings=settings,
+            seed=seed + DESIGN_EVAL_SEED_OFFSET, run_seed=seed, prunes=entry.prunes,
+        )  # fmt: skip
+        designer.load_state_dict(state["callback"])
+        design, eval_before = designer.final_design(), designer.eval_timesteps
         evaluation, extra = "final", {}
     else:
         design = space.validate(config["design"])
@@ -111,8 +118,8 @@ def rewrite_final(run_dir: str) -> RunResult:
     model, normalizer = load_policy(run)
     restore_torch_rng(run)  # the sampled-action episodes draw what the run's own did
     scores = protocol_scores(
-        model, env_id, design, settings, int(config.get("eval_envs", EVAL_ENVS)), seed,
-        evaluation, env_kwargs, normalizer=normalizer,
+        model, env_id, design, settings, eval_envs=int(config.get("eval_envs", EVAL_ENVS)),
+        seed=seed, evaluation=evaluation, env_kwargs=env_kwargs, normalizer=normalizer,
     )  # fmt: skip
     wall = float(state.get("wall_time_s", config.get("wall_time_before_s", 0.0)))
     result = make_result(

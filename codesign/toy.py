@@ -20,18 +20,11 @@ LENGTH = 8
 #: Its id; the module prefix makes ``gym.make`` import (and so register) it in any process.
 ENV_ID = "codesign.toy:ToyDesign-v0"
 
-#: Every seed given to a toy env's reset() in this process, in order (for tests of the
-#: evaluation protocol's seeds).
-RESET_SEEDS: list[int] = []
-#: The ``bonus`` of every toy env made in this process, in order (for tests of env keywords).
-BONUSES: list[float] = []
-
 
 class ToyDesignEnv(DesignAPI, gym.Env):
     """See the module docstring."""
 
     def __init__(self, design=None, bonus: float = 0.0) -> None:
-        BONUSES.append(bonus)
         self.bonus = float(bonus)
         self._init_design(design)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float64)
@@ -49,8 +42,6 @@ class ToyDesignEnv(DesignAPI, gym.Env):
         return np.concatenate([[self._t / LENGTH], SPACE.normalize(self._design)])
 
     def reset(self, *, seed=None, options=None):
-        if seed is not None:
-            RESET_SEEDS.append(seed)
         super().reset(seed=seed)
         self._begin_episode(seed)
         self._t = 0

@@ -1,8 +1,9 @@
 """``codesign.train``: a whole co-design run, with its run directory, checkpoints and final score.
 
 The run's lifecycle (settings, envs and learner, checkpointed learning, the final score) is
-:mod:`codesign.lifecycle`'s, shared with fixed-design training; this module adds the co-design
-callback (:class:`~codesign.callback.CoDesignCallback`) and the mixture it learns.
+:mod:`codesign.lifecycle`'s, shared with fixed-design training; the body is moved by the design
+learner its settings' ``design_learning`` names (:mod:`codesign.design_learner`: the paper's
+mixture by default), driven by :class:`~codesign.callback.DesignCallback`.
 """
 
 from __future__ import annotations
@@ -10,14 +11,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from codesign import lifecycle
-from codesign.callback import CoDesignCallback
-from codesign.distribution import DesignDistribution
+from codesign.callback import DesignCallback
 from codesign.envs import DEFAULT_VEC, TORCH_THREADS
-from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, EVAL_ENVS, EvalEnv
+from codesign.evaluation import EVAL_ENVS
 from codesign.presets import DEFAULT_PRESET, Preset
 from codesign.record import RunResult
 
@@ -33,7 +32,7 @@ def train(
     resume: bool = False,
     checkpoint_every: int | None = None,
     eval_envs: int = EVAL_ENVS,
-    callbacks: Callable[[CoDesignCallback], list[BaseCallback]] | None = None,
+    callbacks: Callable[[DesignCallback], list[BaseCallback]] | None = None,
     command: list[str] | None = None,
     torch_threads: int | None = TORCH_THREADS,
     env_kwargs: Mapping[str, Any] | None = None,
@@ -58,14 +57,15 @@ def train(
             settings come from its ``config.json``.
         checkpoint_every: Steps between checkpoints (default: a tenth of the budget).
         eval_envs: Evaluation envs stepped in lockstep for pruning, histograms and the score.
-        callbacks: Builds more SB3 callbacks (a progress bar, say) from the co-design callback.
+        callbacks: Builds more SB3 callbacks (a progress bar, say) from the design callback.
         command: The command line to record in config.json.
         torch_threads: Sets ``torch.set_num_threads`` for this process (None leaves it); see
             :data:`codesign.envs.TORCH_THREADS`.
         env_kwargs: Keywords of every env of the run (training, pruning, histograms, the final
             score), such as ``{"healthy_reward": 0.5}``; recorded in ``config.json``. A resumed
             run keeps its own (None), and refuses others.
-        **overrides: Any :class:`Preset` field (``schedule={"warmup": 0.2}``, ``prune_designs=20``).
+        **overrides: Any :class:`Preset` field (``schedule={"warmup": 0.2}``, ``prune_designs=20``;
+            ``design_learning="null"``, or any registered design learner's name).
 
     Returns:
         The result; also written to ``out/final.json``.
@@ -75,33 +75,38 @@ def train(
             bad settings, a budget too small for the schedule, an existing run directory
             without ``resume``, or a run directory that cannot be resumed, before training.
     """
-    setup = lifecycle.resolve(
-        env_id, total_timesteps, seed, out, preset, {**overrides, "n_envs": n_envs}, vec,
-        resume, checkpoint_every, eval_envs, env_kwargs,
+    setup = prepare(
+        env_id, total_timesteps, seed=seed, out=out, preset=preset, n_envs=n_envs, vec=vec,
+        resume=resume, checkpoint_every=checkpoint_every, eval_envs=eval_envs,
+        env_kwargs=env_kwargs, **overrides,
     )  # fmt: skip
-    return lifecycle.run(
-        setup, command, make_codesign=_codesign_callback, callbacks=callbacks,
-        torch_threads=torch_threads,
-    )  # fmt: skip
+    return lifecycle.run(setup, command, callbacks=callbacks, torch_threads=torch_threads)
 
 
-def _codesign_callback(setup: lifecycle.Setup) -> CoDesignCallback:
-    """The mixture (seeded by the run's seed) and the callback that learns it."""
-    s = setup.settings
-    distribution = DesignDistribution(
-        setup.space.dim,
-        s.n_components,
-        rng=np.random.default_rng(setup.seed),
-        init=s.init,
-        init_std=s.init_std,
-    )
-    return CoDesignCallback(
-        distribution,
-        setup.space,
-        setup.total_timesteps,
-        EvalEnv(setup.env_id, setup.env_kwargs),
-        settings=s,
-        eval_envs=setup.eval_envs,
-        run_dir=setup.run,
-        seed=setup.seed + DESIGN_EVAL_SEED_OFFSET,
-    )
+def prepare(
+    env_id: str,
+    total_timesteps: int,
+    *,
+    seed: int = 0,
+    out: str | None = None,
+    preset: str | Preset = DEFAULT_PRESET,
+    n_envs: int | None = None,
+    vec: str = DEFAULT_VEC,
+    resume: bool = False,
+    checkpoint_every: int | None = None,
+    eval_envs: int = EVAL_ENVS,
+    env_kwargs: Mapping[str, Any] | None = None,
+    **overrides: Any,
+) -> lifecycle.Setup:
+    """:func:`train`'s checks, all of them, and nothing run or written: the
+    :class:`~codesign.lifecycle.Setup` that :func:`codesign.lifecycle.run` runs (the CLI refuses
+    bad input with it before any work, and lets an error of the run itself keep its traceback).
+
+    Raises:
+        ValueError: As :func:`train`, before training.
+    """
+    return lifecycle.resolve(
+        env_id, total_timesteps, seed=seed, out=out, preset=preset,
+        overrides={**overrides, "n_envs": n_envs}, vec=vec, resume=resume,
+        checkpoint_every=checkpoint_every, eval_envs=eval_envs, env_kwargs=env_kwargs,
+    )  # fmt: skip

@@ -39,7 +39,7 @@ from gym_morph.registration import ENV_IDS, register_envs  # noqa: E402
 
 register_envs()
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ENV_IDS",

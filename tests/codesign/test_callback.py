@@ -100,14 +100,16 @@ def test_the_callback_reads_its_settings_from_a_preset():
     plain = CoDesignCallback(dist, SPACE, 10_000, lambda: None)
     default = get_preset("default")
     assert plain.settings == default
-    assert (plain.schedule, plain.design_batch, plain.prune_budget) == (
+    assert (plain.schedule, plain.learner.design_batch, plain.pruner.prune_budget) == (
         default.schedule, default.design_batch, default.prune_budget,
     )  # fmt: skip
-    assert plain.optimizer.config == default.design_optim
+    assert plain.learner.optimizer.config == default.design_optim
     mine = resolve_settings("paper", design_batch=7, histogram_every=500)
     cd = CoDesignCallback(dist, SPACE, 10_000, lambda: None, settings=mine)
-    assert (cd.design_batch, cd.histogram_every, cd.design_per_rollout) == (7, 500, True)
-    assert cd.optimizer.config == mine.design_optim and cd.next_histogram == 0
+    assert (cd.learner.design_batch, cd.histograms.every, cd.learner.design_per_rollout) == (
+        7, 500, True,
+    )  # fmt: skip
+    assert cd.learner.optimizer.config == mine.design_optim and cd.histograms.next == 0
 
 
 # Toy-env sizes: 4 envs whose 8-step episodes all end together, every 32 steps.
@@ -166,10 +168,11 @@ def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(tmp_
     gaps = np.diff([h["timesteps"] for h in updates])
     assert np.median(gaps) == 3 * BATCH["n_envs"] * LENGTH
     expected = design_phase_episodes(T, BATCH["schedule"])
-    assert cd.episodes_collected == expected
-    assert cd.episodes_used + cd.episodes_dropped == expected  # none pending after fine-tuning
-    assert cd.episodes_dropped > 0  # those of pruned components, and the last partial batch
-    assert sum(h["episodes"] for h in updates) == cd.episodes_used
+    mixture = cd.learner
+    assert mixture.episodes_collected == expected
+    assert mixture.episodes_used + mixture.episodes_dropped == expected  # none pending at the end
+    assert mixture.episodes_dropped > 0  # those of pruned components, and the last partial batch
+    assert sum(h["episodes"] for h in updates) == mixture.episodes_used
 
 
 @pytest.mark.heavy
@@ -190,8 +193,8 @@ def test_pending_episodes_survive_a_checkpoint_and_a_resume(tmp_path):
     result, cd = train(out, resume=True)
     assert result.timesteps_train == T
     expected = design_phase_episodes(T, BATCH["schedule"])
-    assert cd.episodes_collected == expected  # none lost, none counted twice
-    assert cd.episodes_used + cd.episodes_dropped == expected
+    assert cd.learner.episodes_collected == expected  # none lost, none counted twice
+    assert cd.learner.episodes_used + cd.learner.episodes_dropped == expected
 
 
 @pytest.mark.heavy
@@ -226,14 +229,13 @@ def test_the_step_size_rule_lets_a_mean_travel_its_width_per_interval():
     )
     cd = CoDesignCallback(dist, SPACE, 10_000, lambda: None, settings=settings)
     # One update every 100 steps from the end of warm-up (1000) to the pruning (5000): 40.
-    cd.num_timesteps = 1100
-    lr = cd.design_lr()
+    lr = cd.learner.design_lr(1100)
     assert lr * 40 == pytest.approx(np.mean(dist.stds), rel=1e-9)
     # Twice the travel, twice the rate; a fixed rate stays fixed.
-    cd.optimizer.config = AdamConfig(lr=None, travel=2.0)
-    assert cd.design_lr() == pytest.approx(2 * lr)
-    cd.optimizer.config = AdamConfig(lr=0.01, linear_decay=False)
-    assert cd.design_lr() == 0.01
+    cd.learner.optimizer.config = AdamConfig(lr=None, travel=2.0)
+    assert cd.learner.design_lr(1100) == pytest.approx(2 * lr)
+    cd.learner.optimizer.config = AdamConfig(lr=0.01, linear_decay=False)
+    assert cd.learner.design_lr(1100) == 0.01
 
 
 @pytest.mark.heavy
@@ -253,7 +255,7 @@ def test_the_reference_batches_hold_one_design_per_env_per_rollout(tmp_path):
 def test_the_mixtures_initial_width_is_a_setting(tmp_path):
     class First(Spy):
         def _on_training_start(self):
-            self.stds = self.cd.distribution.stds.copy()
+            self.stds = self.cd.learner.distribution.stds.copy()
 
     spies = []
     codesign.train(
@@ -347,17 +349,21 @@ def test_the_controls_keep_the_run_but_the_design_signal(tmp_path):
     (_, method, events), (_, null, null_events) = runs["reinforce"], runs["null"]
     # The null control takes as many updates, on the same batches, with the returns permuted.
     assert len(null_events["update"]) == len(events["update"]) > 0
-    assert null.episodes_collected == method.episodes_collected
-    assert len(null_events["prune"]) == 2 and null.return_permutation is not None
+    assert null.learner.episodes_collected == method.learner.episodes_collected
+    assert len(null_events["prune"]) == 2 and null.learner.return_permutation is not None
     assert [h["means"] for h in null_events["update"]] != [h["means"] for h in events["update"]]
     # The frozen control never moves the mixture, prunes nothing, and fine-tunes at its mode.
     result, frozen, frozen_events = runs["frozen"]
     assert not frozen_events["update"] and not frozen_events["prune"]
-    assert frozen.distribution.n_alive == 4 and frozen.episodes_collected == 0
+    assert frozen.learner.distribution.n_alive == 4 and frozen.learner.episodes_collected == 0
     assert len(frozen_events["finetune"]) == 1 and len(frozen_events["design"]) == 1
     initial = RunDir(tmp_path / "frozen").records(DESIGN_HISTORY)[0]
     assert frozen_events["finetune"][0]["means"] == initial["means"]
     assert [result.design[n] for n in SPACE.names] == pytest.approx(initial["mode"])
+    # Each run records its own method.
+    assert [runs[k][0].method for k in ("reinforce", "null", "frozen")] == [
+        "codesign", "null", "frozen",
+    ]  # fmt: skip
 
 
 def test_the_null_control_resumes_with_its_permutations(tmp_path):
@@ -370,6 +376,6 @@ def test_the_null_control_resumes_with_its_permutations(tmp_path):
     assert state["permutation_rng"] is not None and state["permutation_rng"] != fresh
     _, cd = train(str(tmp_path / "other"), design_learning="null")
     cd.load_state_dict(state)
-    assert cd.return_permutation.bit_generator.state == state["permutation_rng"]
+    assert cd.learner.return_permutation.bit_generator.state == state["permutation_rng"]
     resumed, _ = train(out, resume=True, design_learning="null")
     assert resumed.timesteps_train >= T

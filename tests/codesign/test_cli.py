@@ -185,3 +185,18 @@ def test_a_bad_json_flag_shows_an_object_as_its_example(capsys):
         == 2
     )
     assert 'must be a mapping such as {"learning_starts": 1000}' in capsys.readouterr().err
+
+
+def test_an_error_of_the_run_itself_keeps_its_traceback(tmp_path, monkeypatch):
+    # Bad input is refused before any work (exit code 2); an error raised once the run has
+    # begun is not turned into a one-line message: it propagates with its traceback.
+    from codesign import lifecycle
+
+    def broken(*args, **kwargs):
+        raise ValueError("raised mid-run")
+
+    monkeypatch.setattr(lifecycle, "run", broken)
+    args = ["train", ENV_ID, "--timesteps", "2048", "--out", str(tmp_path / "run")]
+    with pytest.raises(ValueError, match="raised mid-run"):
+        cli.main(args + ["--n-envs", "4", "--n-steps", "64", "--batch-size", "128"])
+    assert cli.main(args + ["--n-envs", "0"]) == 2  # and bad input still gets its message

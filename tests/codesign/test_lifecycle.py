@@ -19,8 +19,8 @@ def _fixed(out, design=DESIGN, callbacks=None):
     """A fixed-design run of the lifecycle, as ``baselines.trainer.train_fixed_design`` makes it
     (an unfinished run of the same settings in ``out`` continues)."""
     setup = lifecycle.resolve(
-        ENV_ID, TOTAL, 0, out, "default", SIZES, "dummy", "auto", 256, 2, method="default",
-        design=design,
+        ENV_ID, TOTAL, seed=0, out=out, preset="default", overrides=SIZES, vec="dummy",
+        resume="auto", checkpoint_every=256, eval_envs=2, method="default", design=design,
     )  # fmt: skip
     return lifecycle.run(setup, callbacks=callbacks, logs=("csv",))
 
@@ -36,8 +36,12 @@ def test_a_killed_fixed_design_run_continues_from_its_checkpoint(tmp_path):
     _interrupted(out, 1000)
     run = RunDir(out)
     assert run.has_checkpoint and not run.is_finished
+    first, attempts = lifecycle.wall_time_spent(run)
+    assert attempts == 1 and first > 0
     result = _fixed(out)
     assert result.timesteps_train == TOTAL
+    # The wall time adds up both attempts, the first one's time after its checkpoint too.
+    assert lifecycle.wall_time_spent(run)[1] == 2 and result.wall_time_s > first
     assert run.has("progress.0.csv")  # the part of the first attempt, kept: it resumed
     steps = [int(r["time/total_timesteps"]) for r in run.progress()]
     assert steps == sorted(steps) and len(set(steps)) == len(steps)  # no step trained twice
@@ -61,5 +65,8 @@ def test_a_codesign_directory_is_never_overwritten(tmp_path):
     out.mkdir()
     (out / "note.txt").write_text("mine")
     with pytest.raises(ValueError, match="already exists"):
-        lifecycle.resolve(ENV_ID, TOTAL, 0, str(out), "default", SIZES, "dummy", False, None, 2)
+        lifecycle.resolve(
+            ENV_ID, TOTAL, seed=0, out=str(out), preset="default", overrides=SIZES, vec="dummy",
+            resume=False, checkpoint_every=None, eval_envs=2,
+        )  # fmt: skip
     assert os.listdir(out) == ["note.txt"]

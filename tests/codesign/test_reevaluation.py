@@ -55,7 +55,8 @@ def test_a_fixed_design_run_is_remade_with_its_own_keys(tmp_path):
     out = str(tmp_path / "fixed")
     sizes = {k: TOY[k] for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "eval_episodes")}
     setup = lifecycle.resolve(
-        ENV_ID, 1024, 1, out, "default", sizes, "dummy", "auto", None, 2, method="random",
+        ENV_ID, 1024, seed=1, out=out, preset="default", overrides=sizes, vec="dummy",
+        resume="auto", checkpoint_every=None, eval_envs=2, method="random",
         design={"width": 0.7, "height": 0.2}, evaluation="selection", extra={"trial": "t7"},
     )  # fmt: skip
     result = lifecycle.run(setup)

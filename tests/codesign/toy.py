@@ -1,13 +1,40 @@
-"""The toy design env of :mod:`codesign.toy`, and the settings and helpers of its tests."""
+"""The toy design env of :mod:`codesign.toy` as the tests run it, recording what they check,
+and the settings and helpers of its tests."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 from stable_baselines3.common.callbacks import BaseCallback
 
-from codesign.toy import BONUSES, ENV_ID, LENGTH, RESET_SEEDS, SPACE, U_BEST, ToyDesignEnv
+from codesign.toy import LENGTH, SPACE, U_BEST, ToyDesignEnv
+
+#: Every seed given to a test toy env's reset() in this process, in order (for tests of the
+#: evaluation protocol's seeds).
+RESET_SEEDS: list[int] = []
+#: The ``bonus`` of every test toy env made in this process, in order (for tests of env
+#: keywords).
+BONUSES: list[float] = []
+
+
+class RecordingToyEnv(ToyDesignEnv):
+    """:class:`~codesign.toy.ToyDesignEnv`, recording its reset seeds and env keywords."""
+
+    def __init__(self, design=None, bonus: float = 0.0) -> None:
+        BONUSES.append(bonus)
+        super().__init__(design, bonus)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            RESET_SEEDS.append(seed)
+        return super().reset(seed=seed, options=options)
+
+
+gym.register("RecordingToyDesign-v0", entry_point=RecordingToyEnv)
+#: Its id; the module prefix makes ``gym.make`` import (and so register) it in any process.
+ENV_ID = "tests.codesign.toy:RecordingToyDesign-v0"
 
 __all__ = ["BONUSES", "ENV_ID", "LENGTH", "RESET_SEEDS", "SPACE", "TOTAL", "TOY", "U_BEST"]
-__all__ += ["Interrupt", "ToyDesignEnv"]
+__all__ += ["Interrupt", "RecordingToyEnv", "ToyDesignEnv"]
 
 #: Settings of a small co-design run on the toy env (a few seconds).
 TOY = dict(

@@ -1,0 +1,1 @@
+"""Example plugins, each one file: ``docs/extending.md`` walks through them."""
