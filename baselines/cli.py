@@ -16,7 +16,8 @@
 The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
 ``codesign train``, made from the :class:`~codesign.presets.Preset` fields; the fixed-design
 commands leave out the design-learning ones (:data:`~codesign.presets.DESIGN_FIELDS`), which do
-nothing there.
+nothing there. The baseline commands are the registered methods with a ``command_help``
+(:mod:`baselines.methods`); the spec's methods, in ``study run -h``, are the registry's too.
 """
 
 from __future__ import annotations
@@ -38,13 +39,15 @@ from baselines.compare import (
     statistics,
     tests_note,
 )
-from baselines.executors import make_executor
+from baselines.executors import ClusterLostError, make_executor
+from baselines.methods import METHODS, SEARCH, method_names
 from baselines.plots import plot
-from baselines.report import export, write_report
+from baselines.report import check_report, write_report
 from baselines.spec import load_spec
 from baselines.studydir import STUDY_SPEC
-from baselines.sweep import run_baseline
-from baselines.trainer import retrain
+from baselines.studyexport import check_export, export
+from baselines.sweep import check_baseline, run_baseline
+from baselines.trainer import check_retrain, retrain
 from codesign.cli import _timesteps, add_env_kwargs_argument, add_preset_arguments, preset_overrides
 from codesign.envs import check_design_env
 from codesign.presets import DEFAULT_PRESET, DESIGN_FIELDS, PRESETS
@@ -78,11 +81,24 @@ Running the same command again continues a killed study. On another machine, whe
 directories are gone, --restore EXPORT continues it from its committed export (the records of
 `baselines study report DIR --export EXPORT`): the finished runs are copied in, the others run.
 The exit status is 1 when a run
-failed or was skipped (the study went on without it), 2 when the spec is wrong.
+failed or was skipped (the study went on without it), 2 when the spec is wrong, 3 when the Ray
+cluster went away mid-study (the finished runs are kept: the same command continues).
 """
 
+
+def _methods_help() -> str:
+    """The spec's methods and the keys of their tables, from the registry."""
+    lines = ["The methods of a spec ([methods.NAME]) and the keys of their tables:", ""]
+    for m in METHODS.values():
+        if m.study:
+            budget = f"; budget default {m.budget_factor:g}" if m.budget_factor else ""
+            lines.append(f"  {m.name:<10} {m.description}")
+            lines.append(f"  {'':<10} keys: {', '.join(m.keys)}{budget}")
+    return "\n".join(lines) + "\n"
+
+
 DESIGN_HELP = (
-    "train on this body instead of the default one (the run's method is then `fixed`): "
+    "train on this body instead of the default one (the run's method is then `{variant}`): "
     "NAME=METRES,... sets some parameters (the others keep their default), e.g. "
     "thigh_length=0.5,foot_length=0.3; u:V,V,... gives every parameter, in order, as a "
     "normalized value in [-1, 1] (-1 the lower bound, 0 the default of the Morph envs, +1 the "
@@ -160,12 +176,10 @@ def design_of(given: tuple[str, object], space: DesignSpace, env_id: str) -> np.
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="baselines", description="The paper's baselines.")
     sub = parser.add_subparsers(dest="command", required=True)
-    for method, text in (
-        ("default", "the learner (--algo, PPO by default) on the default design for the budget T"),
-        ("random", "random designs, one policy each, best pair (budget 3 T)"),
-        ("bayesopt", "Bayesian optimization over designs, one policy per proposal (budget T)"),
-    ):
-        p = sub.add_parser(method, help=text)
+    commands = [m for m in METHODS.values() if m.command_help is not None]
+    for record in commands:
+        method = record.name
+        p = sub.add_parser(method, help=record.command_help)
         p.add_argument("env_id")
         p.add_argument(
             "--timesteps", type=_timesteps, required=True, help="T, the co-design budget"
@@ -176,10 +190,10 @@ def _parser() -> argparse.ArgumentParser:
         )
         _add_executor_arguments(p)
         p.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-        if method == "default":
+        if record.design_variant is not None:
             p.add_argument("--design", type=_design, default=None, metavar="DESIGN",
-                           help=DESIGN_HELP)  # fmt: skip
-        else:
+                           help=DESIGN_HELP.format(variant=record.design_variant))  # fmt: skip
+        if record.kind == SEARCH:
             p.add_argument(
                 "--design-timesteps",
                 type=_timesteps,
@@ -190,7 +204,9 @@ def _parser() -> argparse.ArgumentParser:
                 "--total-timesteps",
                 type=_timesteps,
                 default=None,
-                help="steps of the sweep (default 3 T for random, T for bayesopt)",
+                help="steps of the sweep (default "
+                + ", ".join(f"{METHODS[m].budget_factor:g} T for {m}" for m in method_names(SEARCH))
+                + ")",
             )
         add_env_kwargs_argument(p)
         add_preset_arguments(p, exclude=DESIGN_FIELDS)
@@ -214,8 +230,9 @@ def _parser() -> argparse.ArgumentParser:
         "compare",
         help="table of finished runs, per-method means and tests, and a plot",
         description="One row per run; per env and method the mean final return over seeds with "
-        "a bootstrap interval; each method against each later one (codesign, retrain, default, "
-        "random, bayesopt, then others), one-sided Welch and Mann-Whitney tests, "
+        "a bootstrap interval; each method against each later one ("
+        + ", ".join(method_names())
+        + ", then others), one-sided Welch and Mann-Whitney tests, "
         "Holm-corrected over the comparisons printed. The statistics of a study's report (a "
         "study's null and frozen controls are co-design runs by their records: compare them "
         "with `baselines study report`).",
@@ -227,7 +244,7 @@ def _parser() -> argparse.ArgumentParser:
     sr = study.add_parser(
         "run",
         help="run (or continue) the study of a spec",
-        description=STUDY_HELP,
+        description=STUDY_HELP + "\n" + _methods_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sr.add_argument("spec", help="the study's TOML spec")
@@ -280,32 +297,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _study(args, command)
     if args.command == "retrain":
         return _retrain(args, command)
+    method, design = args.command, None
+    given = dict(
+        seed=args.seed,
+        out=args.out,
+        design_timesteps=getattr(args, "design_timesteps", None),
+        total_timesteps=getattr(args, "total_timesteps", None),
+        preset=args.preset,
+        workers=args.workers,
+        env_kwargs=args.env_kwargs,
+        **preset_overrides(args),
+    )
+    # Bad input is refused before any work, with what to fix; an error of the run itself keeps
+    # its traceback.
     try:
-        method, design = args.command, None
         if getattr(args, "design", None) is not None:
             space = check_design_env(args.env_id, args.env_kwargs)
-            method, design = "fixed", design_of(args.design, space, args.env_id)
+            method = METHODS[args.command].design_variant
+            design = design_of(args.design, space, args.env_id)
+        check_baseline(method, args.env_id, args.timesteps, design=design, **given)
         executor = make_executor(args.executor, args.workers, args.address)
-        final = run_baseline(
-            method,
-            args.env_id,
-            args.timesteps,
-            seed=args.seed,
-            out=args.out,
-            design_timesteps=getattr(args, "design_timesteps", None),
-            total_timesteps=getattr(args, "total_timesteps", None),
-            preset=args.preset,
-            executor=executor,
-            workers=args.workers,
-            progress=True,
-            env_kwargs=args.env_kwargs,
-            command=command,
-            design=design,
-            **preset_overrides(args),
-        )
-    except (ValueError, ImportError, RuntimeError) as err:
+    except (ValueError, ImportError) as err:
         print(f"baselines {args.command}: error: {err}", file=sys.stderr)
         return 2
+    try:
+        final = run_baseline(
+            method, args.env_id, args.timesteps, executor=executor, progress=True,
+            command=command, design=design, **given,
+        )  # fmt: skip
+    except ClusterLostError as err:
+        print(
+            f"baselines {args.command}: error: {err}: the finished trials are kept in "
+            f"{args.out}; once the cluster is back, the same command continues the sweep",
+            file=sys.stderr,
+        )
+        return 3
     selection = final.extra.get("selection_return_mean")
     chosen = "" if selection is None else f" (chosen on other episodes at {selection:.1f})"
     print(
@@ -341,20 +367,19 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _retrain(args: argparse.Namespace, command: list[str]) -> int:
+    given = dict(
+        seed=args.seed,
+        out=args.out,
+        preset=args.preset,
+        env_kwargs=args.env_kwargs,
+        **preset_overrides(args),
+    )
     try:
-        result = retrain(
-            args.run_dir,
-            args.timesteps,
-            seed=args.seed,
-            out=args.out,
-            preset=args.preset,
-            env_kwargs=args.env_kwargs,
-            command=command,
-            **preset_overrides(args),
-        )
+        check_retrain(args.run_dir, args.timesteps, **given)
     except ValueError as err:
         print(f"baselines retrain: error: {err}", file=sys.stderr)
         return 2
+    result = retrain(args.run_dir, args.timesteps, command=command, **given)
     print(
         f"retrain of {result.extra['source']} on {result.env_id} (seed {result.seed}): return "
         f"{result.return_mean:.1f} +- {result.return_std:.1f} over {result.eval_episodes} "
@@ -394,10 +419,11 @@ def _study(args: argparse.Namespace, command: list[str]) -> int:
 
 def _study_report(args: argparse.Namespace) -> int:
     try:
-        written = write_report(args.study_dir)
+        check_report(args.study_dir)
     except ValueError as err:
         print(f"baselines study report: error: {err}", file=sys.stderr)
         return 2
+    written = write_report(args.study_dir)
     print(f"report: {written.path}")
     if written.damaged:
         spec = os.path.join(args.study_dir, STUDY_SPEC)
@@ -417,10 +443,11 @@ def _study_report(args: argparse.Namespace) -> int:
         return 1
     if args.export:
         try:
-            files = export(args.study_dir, args.export)
+            check_export(args.study_dir)
         except ValueError as err:
             print(f"baselines study report: error: {err}", file=sys.stderr)
             return 2
+        files = export(args.study_dir, args.export)
         print(f"exported {len(files)} files to {args.export}")
     return 0
 
@@ -443,16 +470,28 @@ def _study_run(args: argparse.Namespace, command: list[str]) -> int:
         if p.event and p.event.startswith(("failed", "skipped")):
             bar.write(p.event.splitlines()[0])
 
-    executor = None
+    # A bad spec, study directory or export is refused before any executor starts; an error of
+    # the study itself keeps its traceback.
     try:
-        load_spec(args.spec)  # a bad spec is refused before any executor starts
+        study.check_study(args.spec, args.out, restore=args.restore)
         executor = make_executor(args.executor, args.workers, args.address)
-        state = study.run_study(
-            args.spec, args.out, executor, progress=show, command=command, restore=args.restore
-        )
     except (ValueError, ImportError) as err:
         print(f"baselines study run: error: {err}", file=sys.stderr)
         return 2
+    try:
+        state = study.run_study(
+            args.spec, args.out, executor, progress=show, command=command, restore=args.restore
+        )
+    except ClusterLostError as err:
+        if bar is not None:
+            bar.close()
+            bar = None
+        print(
+            f"baselines study run: error: {err}: baselines study run {args.spec} --out "
+            f"{args.out}" + (f" --restore {args.restore}" if args.restore else ""),
+            file=sys.stderr,
+        )
+        return 3
     except KeyboardInterrupt:
         print(
             f"\ninterrupted; continue with the same command:\n  baselines study run {args.spec} "
@@ -463,8 +502,7 @@ def _study_run(args: argparse.Namespace, command: list[str]) -> int:
     finally:
         if bar is not None:
             bar.close()
-        if executor is not None:
-            executor.close()
+        executor.close()
     statuses = [entry["status"] for entry in state["runs"].values()]
     failed = statuses.count("failed") + statuses.count("skipped")
     print(

@@ -7,6 +7,8 @@
 
 ``baselines compare`` and a study's report (:mod:`baselines.report`) give the same numbers
 from the same code; the report tests the study's own pairs of methods, ``compare`` every pair.
+Methods are in the registry's order (:func:`baselines.methods.method_key`, also importable from
+here).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
-from baselines.spec import METHODS
+from baselines.methods import method_key
 from baselines.sweepdir import open_run
 from codesign.record import RunResult
 
@@ -29,11 +31,6 @@ def load_runs(run_dirs: list[str]) -> list[RunResult]:
         RunDirError: If a directory is not a finished run (the message says why).
     """
     return [open_run(run_dir).final() for run_dir in run_dirs]
-
-
-def method_key(method: str) -> tuple[int, str]:
-    """Sort key of a method: the order of :data:`baselines.spec.METHODS`, then others by name."""
-    return (METHODS.index(method) if method in METHODS else len(METHODS), method)
 
 
 def markdown_table(runs: list[RunResult]) -> str:
@@ -54,7 +51,8 @@ def markdown_table(runs: list[RunResult]) -> str:
 
 
 def every_pair(methods: Sequence[str]) -> list[tuple[str, str]]:
-    """Each method against each one after it (in :func:`method_key`'s order)."""
+    """Each method against each one after it (in :func:`~baselines.methods.method_key`'s
+    order)."""
     ordered = sorted(set(methods), key=method_key)
     return [(a, b) for i, a in enumerate(ordered) for b in ordered[i + 1 :]]
 

@@ -10,7 +10,10 @@ is ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ..., "
 - :class:`LocalExecutor`: local worker processes. A worker whose parent process dies stops, so
   that a killed sweep or study leaves no orphan writing into the directory the next attempt
   works on.
-- :class:`RayExecutor`: Ray tasks, on a local instance or a cluster.
+- :class:`RayExecutor`: Ray tasks, on a local instance or a cluster. A cluster that goes away
+  (its head stopped) raises :class:`ClusterLostError`, within seconds and before Ray ends the
+  process on its own (60 s after it loses the head): what finished is kept, and the same
+  command continues.
 - :class:`SerialExecutor`: in this process, one after another (a sweep run inside a study's
   worker).
 """
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import socket
 import threading
 import time
 import traceback
@@ -30,6 +34,12 @@ from typing import Any
 TrialFn = Callable[[dict[str, Any]], dict[str, Any]]
 #: Seconds between a local worker's checks that its parent is alive.
 PARENT_CHECK_S = 2.0
+
+
+class ClusterLostError(RuntimeError):
+    """The executor's cluster went away (a Ray cluster whose head stopped) while work was in
+    flight: nothing more can run there. What finished is kept (each result is written as it
+    arrives); the same command, once the cluster is back, continues."""
 
 
 def run_trial(trial_fn: TrialFn, spec: dict[str, Any]) -> dict[str, Any]:
@@ -213,6 +223,32 @@ class SerialExecutor(_Queue):
 
 #: How long :meth:`RayExecutor.stop` waits for cancelled tasks to end.
 RAY_STOP_TIMEOUT_S = 300
+#: Seconds :meth:`RayExecutor.next_done` waits for a task before it checks that the cluster's
+#: head still answers.
+RAY_POLL_S = 5.0
+#: Checks in a row that find the head unreachable before the cluster counts as lost: well
+#: inside the 60 s after which Ray ends a process that lost its head
+#: (``RAY_gcs_rpc_server_reconnect_timeout_s``) with only its own log line.
+RAY_LOST_CHECKS = 3
+#: Seconds one check waits for the head to accept a connection.
+RAY_CHECK_TIMEOUT_S = 2.0
+#: The exceptions of Ray that mean the cluster is gone, not that a task failed: its control
+#: plane does not answer (``RpcError``, ``RaySystemError``), this node's raylet died
+#: (``LocalRayletDiedError``), or a Ray Client connection broke (``ConnectionError``).
+RAY_LOST_ERRORS = ("RpcError", "RaySystemError", "LocalRayletDiedError")
+
+
+def head_reachable(address: str | None, timeout: float = RAY_CHECK_TIMEOUT_S) -> bool:
+    """Whether ``address`` (``"host:port"``, a Ray cluster's GCS) accepts a TCP connection
+    within ``timeout`` seconds; True for None (no address to check: a Ray Client connection)."""
+    if not address:
+        return True
+    host, _, port = address.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
 
 
 class RayExecutor(_Queue):
@@ -246,18 +282,69 @@ class RayExecutor(_Queue):
         self.workers = int(num_cpus or ray.cluster_resources().get("CPU", 1) // cpus_per_trial)
         self._remote = ray.remote(num_cpus=cpus_per_trial)(run_trial)
         self._refs: dict[Any, dict[str, Any]] = {}
+        self._lost_errors = (ConnectionError,) + tuple(
+            getattr(ray.exceptions, name) for name in RAY_LOST_ERRORS
+            if hasattr(ray.exceptions, name)
+        )  # fmt: skip
+        try:
+            self.address: str | None = ray.get_runtime_context().gcs_address
+        except Exception:  # noqa: BLE001 - a Ray Client connection has none to check
+            self.address = None
+        self.lost = False
 
     def submit(self, trial_fn: TrialFn, spec: dict[str, Any]) -> None:
-        """Start ``trial_fn(spec)`` as a Ray task."""
-        self._refs[self._remote.remote(trial_fn, spec)] = spec
+        """Start ``trial_fn(spec)`` as a Ray task.
+
+        Raises:
+            ClusterLostError: If the cluster is gone.
+        """
+        try:
+            self._refs[self._remote.remote(trial_fn, spec)] = spec
+        except self._lost_errors as err:
+            raise self._lose(err) from None
 
     def next_done(self) -> tuple[dict, dict]:
-        """Wait for a submitted task to end; return ``(spec, outcome)``."""
+        """Wait for a submitted task to end; return ``(spec, outcome)``.
+
+        While it waits it checks, every :data:`RAY_POLL_S` seconds, that the cluster's head
+        still accepts connections.
+
+        Raises:
+            ClusterLostError: If the cluster went away: its head did not answer
+                :data:`RAY_LOST_CHECKS` checks in a row, or Ray raised one of
+                :data:`RAY_LOST_ERRORS`.
+        """
         if not self._refs:
             raise RuntimeError("next_done() with nothing submitted")
-        done, _ = self._ray.wait(list(self._refs), num_returns=1)
-        ref = done[0]
-        return self._refs.pop(ref), self._ray.get(ref)
+        misses = 0
+        try:
+            while True:
+                done, _ = self._ray.wait(list(self._refs), num_returns=1, timeout=RAY_POLL_S)
+                if done:
+                    break
+                misses = 0 if head_reachable(self.address) else misses + 1
+                if misses >= RAY_LOST_CHECKS:
+                    raise self._lose(None)
+            ref = done[0]
+            spec = self._refs.pop(ref)
+            try:
+                return spec, self._ray.get(ref)
+            except self._ray.exceptions.RayError:
+                # A task of the head's node dies with the head: the cluster, not the task.
+                if not head_reachable(self.address):
+                    raise self._lose(None) from None
+                raise
+        except self._lost_errors as err:
+            raise self._lose(err) from None
+
+    def _lose(self, err: BaseException | None) -> ClusterLostError:
+        """The error that says the cluster went away; no Ray call is made after it (each would
+        wait for the head, until Ray ends the process)."""
+        self.lost = True
+        where = f" (its head at {self.address})" if self.address else ""
+        why = "stopped answering" if err is None else f"failed: {type(err).__name__}: {err}"
+        first = str(why).splitlines()[0][:200]
+        return ClusterLostError(f"the Ray cluster{where} {first}")
 
     @property
     def pending(self) -> int:
@@ -266,8 +353,9 @@ class RayExecutor(_Queue):
 
     def stop(self) -> None:
         """Cancel the tasks in flight (Ray raises KeyboardInterrupt in each: a run saves its
-        checkpoint), wait for them to end, then close."""
-        refs = list(self._refs)
+        checkpoint), wait for them to end, then close. After the cluster went away there is
+        nothing to cancel: it only closes."""
+        refs = [] if self.lost else list(self._refs)
         for ref in refs:
             self._ray.cancel(ref)
         if refs:

@@ -10,8 +10,9 @@
   :func:`design_trend` reads one run's).
 
 Every picture takes results or run directories (read through
-:func:`~baselines.sweepdir.open_run`); methods are drawn in the order of
-:data:`baselines.spec.METHODS`. matplotlib is imported when a picture is drawn.
+:func:`~baselines.sweepdir.open_run`); methods are drawn in the order of the registry,
+:data:`baselines.methods.METHODS`, in each one's colour. matplotlib is imported when a picture is
+drawn.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from baselines.compare import method_key
+from baselines import curves
+from baselines.methods import METHODS, color, method_key
 from baselines.sweepdir import open_run
 from codesign.record import RunResult
 from gym_morph import DesignSpace
@@ -43,20 +45,13 @@ def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
-#: Each method's colour in every figure (the controls' between co-design's and the baselines').
-COLORS = {
-    "codesign": "C0",
-    "retrain": "C4",
-    "null": "C5",
-    "frozen": "C6",
-    "default": "C1",
-    "random": "C2",
-    "bayesopt": "C3",
-}
+#: Each built-in method's colour in every figure (the controls' between co-design's and the
+#: baselines'): each method record's (:func:`baselines.methods.color` reads the registry).
+COLORS = {m.name: m.color for m in METHODS.values() if m.study}
 
 
 def _color(method: str) -> str:
-    return COLORS.get(method, "C7")
+    return color(method)
 
 
 def plot(runs: list[RunResult], path: str | None = None):
@@ -111,22 +106,25 @@ def plot_designs(
     runs: list[RunResult],
     spaces: Mapping[str, DesignSpace],
     path: str | None = None,
-    methods: Sequence[str] = ("codesign", "random", "bayesopt"),
+    methods: Sequence[str] | None = None,
 ):
     """The final designs across seeds, per parameter, normalized to the design space's bounds.
 
     One panel per env; for each parameter a dot per seed of each method (``u = -1`` is the
     lower bound, ``+1`` the upper), and a line at the default design (``u`` of the default,
     0 for the Morph envs). Methods whose designs are not chosen (``default``) or are another's
-    (``retrain``) are left out by default.
+    (``retrain``) are left out by default: those drawn are the ones whose record
+    ``shows_designs``.
 
     Args:
         runs: Finished runs.
         spaces: The design space of each env id.
         path: Where to save the PNG.
-        methods: The methods to draw.
+        methods: The methods to draw (default: those whose record ``shows_designs``).
     """
     plt = _pyplot()
+    if methods is None:
+        methods = tuple(m.name for m in METHODS.values() if m.shows_designs)
     chosen = [r for r in runs if r.method in methods]
     envs = sorted({r.env_id for r in chosen})
     if not envs:
@@ -163,8 +161,8 @@ def plot_designs(
 def learning_curve(run_dir: str) -> tuple[np.ndarray, np.ndarray]:
     """``(steps, returns)``: SB3's ``rollout/ep_rew_mean`` (the mean return of the last 100
     training episodes) against training steps, of a run or a sweep's best trial (thinned, see
-    :meth:`~codesign.rundir.RunDir.curve`; an exported run's from its ``curve.csv``)."""
-    rows = open_run(run_dir).curve()
+    :func:`~baselines.curves.curve`; an exported run's from its ``curve.csv``)."""
+    rows = curves.curve(open_run(run_dir))
     steps = np.array([r["timesteps"] for r in rows])
     returns = np.array([r["return"] for r in rows])
     return steps, returns
@@ -230,13 +228,13 @@ def design_trend(run_dir: str, space: DesignSpace) -> dict[str, np.ndarray] | No
     Returns:
         ``steps`` (T,), and ``mean`` and ``std`` (T, dim): the mixture's marginal mean and
         standard deviation of every parameter after each record of the run's history (read
-        through :meth:`~codesign.rundir.RunDir.design_trend`, an exported run's from its
+        through :func:`~baselines.curves.design_trend`, an exported run's from its
         ``design_trend.csv``); ``events`` (T,), the records' events.
 
     Raises:
         ValueError: If the run's parameters are not ``space``'s.
     """
-    rows = open_run(run_dir).design_trend()
+    rows = curves.design_trend(open_run(run_dir))
     if not rows:
         return None
     missing = [n for n in space.names if f"{n}_mean" not in rows[0]]

@@ -8,7 +8,10 @@ bootstrap interval, one-sided Welch and Mann-Whitney p-values, Holm-corrected (t
 the settings every method ran with, as its runs recorded
 them; the figures (:mod:`baselines.plots`); and the status of every run. It works on a study in
 progress too, and on one with damaged runs: they are named, and left out of every number.
-:func:`export` copies what a study keeps in version control.
+What it says of each method (its description, whether its designs are drawn, the comparisons)
+is the method's record (:mod:`baselines.methods`). What a study keeps in version control is
+:mod:`baselines.studyexport`'s (``baselines.report.export``, the previous release's name, still
+imports, with a warning).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import dataclasses
 import json
 import math
 import os
-import shutil
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,6 +38,9 @@ from baselines.compare import (
     tests_note,
 )
 from baselines.compare import statistics as compare_statistics
+from baselines.curves import curve
+from baselines.methods import CODESIGN, METHODS, RETRAIN, SEARCH, comparisons, method_key
+from baselines.methods import get_method as _method
 from baselines.plots import (
     design_trend,
     learning_curve,
@@ -43,7 +49,7 @@ from baselines.plots import (
     plot_designs,
     plot_learning_curves,
 )
-from baselines.spec import CODESIGN_METHODS, METHODS, StudySpec
+from baselines.spec import StudySpec
 from baselines.study import PlannedRun, plan
 from baselines.studydir import (
     FIG_CURVES,
@@ -51,38 +57,29 @@ from baselines.studydir import (
     FIG_RETURNS,
     FIG_TRENDS,
     STUDY,
-    STUDY_SPEC,
-    SUMMARY,
     StudyDir,
 )
-from baselines.sweep import SEARCHES
 from baselines.sweepdir import open_run
 from codesign.envs import check_design_env
 from codesign.presets import DESIGN_FIELDS, PRESETS
 from codesign.record import RunResult
-from codesign.rundir import CURVE, DESIGN_TREND, FINAL, RunDirError
+from codesign.rundir import FINAL, RunDirError
 
+# The built-in methods' tables of the previous release, read from their records (the report
+# itself reads the registry when it runs, so that a method registered since is in it).
 #: The methods whose final designs the report draws (``default``'s is the default body,
 #: ``retrain``'s and ``frozen``'s are another run's or the initial mixture's mode).
-DESIGN_METHODS = ("codesign", "null", "random", "bayesopt")
+DESIGN_METHODS = tuple(m.name for m in METHODS.values() if m.shows_designs)
 #: The methods whose design distribution moves during training: the report draws its trend.
-TREND_METHODS = ("codesign", "null")
-
+TREND_METHODS = tuple(m.name for m in METHODS.values() if m.shows_trend)
 #: What each method is, for the report.
-METHOD_TEXT = {
-    "codesign": "co-design: its final design under its own policy",
-    "retrain": "the learner from scratch on a co-design run's final design",
-    "null": "co-design with the returns of every design batch permuted at random",
-    "frozen": "co-design without design updates or pruning: the initial mixture, then its mode",
-    "default": "the learner on the default design",
-    "random": "random designs, one policy each; the best re-evaluated",
-    "bayesopt": "Bayesian optimization, one policy per design; the best re-evaluated",
-}
+METHOD_TEXT = {m.name: m.description for m in METHODS.values() if m.study}
 #: The methods that learn a design (the others ignore the design-learning fields).
-DESIGN_LEARNING = tuple(CODESIGN_METHODS)
+DESIGN_LEARNING = tuple(m.name for m in METHODS.values() if m.kind == CODESIGN)
 #: The comparisons of the report: (method, against). Co-design against every other method,
-#: and its designs retrained against the default body (a better body, apart from the policy).
-COMPARISONS = tuple(("codesign", m) for m in METHODS if m != "codesign") + (("retrain", "default"),)
+#: and its designs retrained against the default body (a better body, apart from the policy):
+#: :func:`baselines.methods.comparisons`.
+COMPARISONS = comparisons()
 #: Significance level the report's sentences use (on Holm-corrected p-values).
 ALPHA = 0.05
 
@@ -175,12 +172,13 @@ def statistics(results: StudyResults, seed: int = stats.BOOTSTRAP_SEED) -> dict[
     """The report's numbers: a row per env and method, and every comparison, Holm-corrected.
 
     Those of :func:`baselines.compare.statistics` over the finished runs, with the study's
-    envs and :data:`COMPARISONS` (Holm's family: every comparison of the study, one per test),
+    envs and the registry's comparisons (:func:`baselines.methods.comparisons`; Holm's
+    family: every comparison of the study, one per test),
     or the spec's pre-registered ``hypotheses`` alone (Holm's family: each env's).
     """
     finished = [results.results[r.name] for r in results.runs if r.name in results.results]
     if not results.spec.hypotheses:
-        return compare_statistics(finished, COMPARISONS, results.spec.envs, seed)
+        return compare_statistics(finished, comparisons(), results.spec.envs, seed)
     # The pre-registered comparisons alone, Holm's family each env's (one robot's hypotheses).
     numbers: dict[str, Any] = {"methods": [], "comparisons": []}
     for env in results.spec.envs:
@@ -250,19 +248,18 @@ def final_designs(results: StudyResults, spaces: dict[str, Any]) -> list[dict[st
         spaces: The design space of each env id.
 
     Returns:
-        One row per env, method of :data:`DESIGN_METHODS` with finished runs, and parameter, in
-        the report's order: ``env_id``, ``method``, ``parameter``, ``default`` (its value),
-        ``seeds``, ``mean`` (the mean final value over seeds), ``u_mean`` and ``u_sd`` (of the
-        value normalized to the bounds, -1 the lower, +1 the upper; the sd over seeds, 0 with
-        one seed), ``above`` and ``below`` (how many seeds ended above and below the default).
+        One row per env, method whose record ``shows_designs`` with finished runs, and
+        parameter, in the report's order: ``env_id``, ``method``, ``parameter``, ``default``
+        (its value), ``seeds``, ``mean`` (the mean final value over seeds), ``u_mean`` and
+        ``u_sd`` (of the value normalized to the bounds, -1 the lower, +1 the upper; the sd over
+        seeds, 0 with one seed), ``above`` and ``below`` (how many seeds ended above and below
+        the default).
     """
     rows = []
     for env in results.spec.envs:
         space = spaces[env]
         u_default = space.normalize(space.default)
-        for method in METHODS:
-            if method not in DESIGN_METHODS:
-                continue
+        for method in (m.name for m in METHODS.values() if m.shows_designs):
             rs = sorted(results.finished(env, method), key=lambda r: r.seed)
             if not rs:
                 continue
@@ -346,11 +343,11 @@ def end_of_training(results: StudyResults) -> list[dict[str, Any]]:
             for r in results.runs:
                 if r.env_id != env or r.method != method or r.name not in results.results:
                     continue
-                curve = open_run(r.out).curve()
-                if not curve:
+                points = curve(open_run(r.out))
+                if not points:
                     continue
-                start = (1.0 - END_OF_TRAINING) * curve[-1]["timesteps"]
-                tail = [c for c in curve if c["timesteps"] >= start]
+                start = (1.0 - END_OF_TRAINING) * points[-1]["timesteps"]
+                tail = [c for c in points if c["timesteps"] >= start]
                 returns.append(float(np.mean([c["return"] for c in tail])))
                 lengths.append(float(np.mean([c["length"] for c in tail])))
             if returns:
@@ -427,7 +424,7 @@ def method_settings(results: StudyResults) -> list[dict[str, Any]]:
         Runs whose directory records no settings are left out.
     """
     groups: dict[tuple, dict[str, Any]] = {}
-    for r in sorted(results.runs, key=lambda r: (r.env_id, METHODS.index(r.method), r.seed)):
+    for r in sorted(results.runs, key=lambda r: (r.env_id, method_key(r.method), r.seed)):
         if r.name not in results.results:
             continue
         try:
@@ -435,7 +432,7 @@ def method_settings(results: StudyResults) -> list[dict[str, Any]]:
         except (RunDirError, KeyError):
             continue
         name = saved.get("name")
-        learns = r.method in DESIGN_LEARNING
+        learns = _method(r.method).kind == CODESIGN
         differs = None
         if name in PRESETS:
             today = json.loads(_json(PRESETS[name].to_dict()))
@@ -566,7 +563,8 @@ def render_summary(
             lines.append(f"Env keywords of {env}: `{json.dumps(kwargs)}`.")
     lines += ["", "| method | what | seeds | budget |", "|---|---|---|---|"]
     for method, m in spec.methods.items():
-        if method in SEARCHES:
+        record = _method(method)
+        if record.kind == SEARCH:
             trials = int(round(m["budget"] * T)) // int(round(m["trial_fraction"] * T))
             budget = (
                 f"{m['budget']:g} T in {trials} trials of {m['trial_fraction']:g} T "
@@ -574,10 +572,10 @@ def render_summary(
             )
         else:
             budget = "T"
-        if method == "retrain":
+        if record.kind == RETRAIN:
             budget += f" (the final design of `{m['source']}` of the same seed)"
         seeds = ", ".join(str(s) for s in m["seeds"])
-        lines.append(f"| {method} | {METHOD_TEXT[method]} | {seeds} | {budget} |")
+        lines.append(f"| {method} | {record.description} | {seeds} | {budget} |")
     lines += [
         "",
         "Every final return is the protocol's: the mean over the final evaluation episodes "
@@ -605,7 +603,7 @@ def render_summary(
         "## Comparisons",
         "",
     ]
-    pairs = results.spec.hypotheses or COMPARISONS
+    pairs = results.spec.hypotheses or comparisons()
     paired = any(a in spec.methods and b in spec.methods for a, b in pairs)
     if results.spec.hypotheses:
         lines += [
@@ -627,14 +625,9 @@ def render_summary(
         else "- no comparison: the final returns above, and "
         "the steps each method used, are the study's numbers."
     ]
-    if "retrain" in spec.methods:
-        lines += [
-            "",
-            "`codesign` against `retrain` separates the body from the policy: the same final "
-            "designs, under co-design's own policy and under a policy trained from scratch for "
-            "T. `retrain` against `default` asks whether co-design's bodies are better bodies "
-            "when each is trained from scratch.",
-        ]
+    for method in spec.methods:
+        if _method(method).note:
+            lines += ["", _method(method).note]
     lines += [""]
     if spaces is not None:
         lines += _design_lines(results, spaces)
@@ -658,7 +651,7 @@ def render_summary(
         "| wall time |",
         "|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(results.runs, key=lambda r: (r.env_id, METHODS.index(r.method), r.seed)):
+    for r in sorted(results.runs, key=lambda r: (r.env_id, method_key(r.method), r.seed)):
         entry = results.status.get(r.name, {})
         if r.name in results.results:
             x = results.results[r.name]
@@ -678,13 +671,9 @@ def render_summary(
     return "\n".join(lines)
 
 
-def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
-    """Write ``summary.md`` and the figures of the study in ``out``.
-
-    Works on a study in progress too: it reports the finished runs and lists the others. A run
-    whose ``final.json`` is damaged is named in the report and left out of its numbers; the
-    returned :class:`Report` lists it. A figure that cannot be drawn again (the learning curves
-    of an exported study, which keeps no progress logs) is kept as it is.
+def check_report(out: str) -> StudyResults:
+    """The results of the study in ``out``, checked for a report (the command refuses a bad
+    directory with this before any work).
 
     Raises:
         RunDirError: If ``out`` is not a study directory.
@@ -697,6 +686,22 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
             f"no run of the study in {out} has finished yet: nothing to report"
             + (f"; the finished ones are damaged:{damaged}" if damaged else "")
         )
+    return results
+
+
+def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
+    """Write ``summary.md`` and the figures of the study in ``out``.
+
+    Works on a study in progress too: it reports the finished runs and lists the others. A run
+    whose ``final.json`` is damaged is named in the report and left out of its numbers; the
+    returned :class:`Report` lists it. A figure that cannot be drawn again (the learning curves
+    of an exported study, which keeps no progress logs) is kept as it is.
+
+    Raises:
+        RunDirError: If ``out`` is not a study directory.
+        ValueError: If no run has finished yet (or every finished one is damaged).
+    """
+    results = check_report(out)
     numbers = statistics(results, seed)
     study = StudyDir(out)
     finished = list(results.results.values())
@@ -706,8 +711,9 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
     spaces = {
         env: check_design_env(env, results.spec.env_kwargs.get(env)) for env in results.spec.envs
     }
-    if any(r.method in DESIGN_METHODS for r in finished):
-        plot_designs(finished, spaces, study.figure(FIG_DESIGNS), methods=DESIGN_METHODS)
+    drawn = tuple(m.name for m in METHODS.values() if m.shows_designs)
+    if any(r.method in drawn for r in finished):
+        plot_designs(finished, spaces, study.figure(FIG_DESIGNS), methods=drawn)
         figures.append(FIG_DESIGNS)
     curves: dict[tuple[str, str], list] = {}
     for r in results.runs:
@@ -716,14 +722,14 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
             if len(steps) >= 2:
                 curves.setdefault((r.env_id, r.method), []).append((steps, returns))
     if curves:
-        labels = {m: f"{m} (best trial)" for m in SEARCHES}
+        labels = {m.name: f"{m.name} (best trial)" for m in METHODS.values() if m.kind == SEARCH}
         plot_learning_curves(curves, study.figure(FIG_CURVES), labels=labels)
         figures.append(FIG_CURVES)
     elif os.path.exists(study.figure(FIG_CURVES)):
         figures.append(FIG_CURVES)
     trends: dict[tuple[str, str], list] = {}
     for r in results.runs:
-        if r.name in results.results and r.method in TREND_METHODS:
+        if r.name in results.results and _method(r.method).shows_trend:
             trend = design_trend(r.out, spaces[r.env_id])
             if trend is not None and len(trend["steps"]) >= 2:
                 trends.setdefault((r.env_id, r.method), []).append(trend)
@@ -739,74 +745,19 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
     return Report(path, dict(results.damaged))
 
 
-def export(out: str, dest: str) -> list[str]:
-    """Copy what a study keeps in version control: the spec, ``study.json``, the report, and
-    each run's record files (config.json, final.json, a sweep's sweep.json, trials.csv, ...)
-    and its thinned learning curve (``curve.csv``, at most 200 rows: the mean training return
-    and episode length against steps); of a finished co-design run, its design distribution
-    over training (``design_trend.csv``: see :meth:`~codesign.rundir.RunDir.design_trend`); no
-    policies, checkpoints, TensorBoard files, episode or progress logs.
-
-    Returns:
-        The files written, relative to ``dest``.
-
-    Raises:
-        RunDirError: If ``out`` is not a study directory, has no report yet, or has damaged
-            runs (a damaged record is not copied into version control).
-    """
-    results = load_results(out)
-    study = StudyDir(out)
-    if not os.path.exists(study.file(SUMMARY)):
-        raise RunDirError(f"{out} has no {SUMMARY}: run `baselines study report {out}` first")
-    if results.damaged:
-        raise RunDirError(
-            f"{out} has damaged runs ({', '.join(results.damaged)}); fix them before exporting "
-            f"(`baselines study report {out}` says how)"
+def __getattr__(name: str) -> Any:
+    # The previous release's names of the export (PEP 562), handed on with a warning.
+    if name in ("export", "relative_paths"):
+        warnings.warn(
+            f"baselines.report.{name} moved to baselines.studyexport.{name}; import it from there "
+            "(this path will be removed in a later release)",
+            DeprecationWarning,
+            stacklevel=2,
         )
-    names = [STUDY_SPEC, STUDY, SUMMARY] + [
-        f
-        for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES, FIG_TRENDS)
-        if os.path.exists(study.figure(f))
-    ]
-    curves = []
-    for r in results.runs:
-        run = open_run(r.out)
-        if run.exists():
-            names += [os.path.join(r.name, f) for f in run.record_files()]
-            os.makedirs(os.path.join(dest, r.name), exist_ok=True)
-            if run.write_curve(os.path.join(dest, r.name, CURVE)):
-                curves.append(os.path.join(r.name, CURVE))
-            # A finished co-design run's distribution over training (an unfinished one's
-            # history would be cut short, and is left for its run to finish).
-            if r.name in results.results and run.write_design_trend(
-                os.path.join(dest, r.name, DESIGN_TREND)
-            ):
-                curves.append(os.path.join(r.name, DESIGN_TREND))
-    root = os.path.abspath(out)
-    for name in names:
-        target = os.path.join(dest, name)
-        os.makedirs(os.path.dirname(target), exist_ok=True)
-        if name.endswith(".json"):
-            # Paths of the machine the study ran on mean nothing in a repository: written
-            # relative to the study directory instead.
-            with open(study.file(name), encoding="utf-8") as f:
-                record = relative_paths(json.load(f), root)
-            with open(target, "w", encoding="utf-8") as f:
-                json.dump(record, f, indent=2)
-                f.write("\n")
-        else:
-            shutil.copyfile(study.file(name), target)
-    return names + curves
+        from baselines.studyexport import export, relative_paths
 
-
-def relative_paths(value: Any, root: str) -> Any:
-    """``value`` (a JSON record) with every string that is ``root`` or a path inside it made
-    relative to ``root`` (``"."`` for ``root`` itself), so that a record moved with its study
-    names no path outside it."""
-    if isinstance(value, dict):
-        return {k: relative_paths(v, root) for k, v in value.items()}
-    if isinstance(value, list):
-        return [relative_paths(v, root) for v in value]
-    if isinstance(value, str) and (value == root or value.startswith(root + os.sep)):
-        return os.path.relpath(value, root)
-    return value
+        value = export if name == "export" else relative_paths
+        # Kept as an attribute: ``from ... import`` looks a name up twice, and should warn once.
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

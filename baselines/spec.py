@@ -37,7 +37,9 @@ A study is written as a TOML spec (read with the standard library's ``tomllib``)
     budget = 1                     # the whole sweep: T (default 1, the paper's), 10 trials
 
 Every method table may also hold ``overrides`` (preset fields for that method's runs, on top of
-the spec's); ``retrain`` may name its ``source`` method (default ``codesign``). :func:`parse_spec`
+the spec's); ``retrain`` may name its ``source`` method (default ``codesign``). The methods, and
+the keys of their tables, are the registry's (:mod:`baselines.methods`): a method registered
+there is a method of every spec. :func:`parse_spec`
 checks a spec whole: every env is made, every method's settings resolved and its budget checked
 against them; what is wrong is reported with the file's line (:mod:`baselines.tomlkeys`) and
 how to fix it. :class:`StudySpec` is the checked spec; ``study.json`` keeps its JSON form.
@@ -54,26 +56,32 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from baselines.sweep import (
-    BAYESOPT_BUDGET_FACTOR,
-    DESIGN_FRACTION,
-    RANDOM_BUDGET_FACTOR,
-    SEARCHES,
-    smallest_budget,
+from baselines.methods import (
+    CODESIGN,
+    FIXED,
+    RETRAIN,
+    SEARCH,
+    Method,
+    design_learner_method,
+    method_key,
+    method_names,
 )
+from baselines.methods import METHODS as REGISTRY
+from baselines.sweep import DESIGN_FRACTION, smallest_budget
 from baselines.tomlkeys import KeyLines
 from codesign.envs import check_design_env, check_env_kwargs
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, resolve_settings
 
-#: The methods a study can run, in the order of its report (and of every table and plot of
-#: runs, :mod:`baselines.compare`).
-METHODS = ("codesign", "retrain", "null", "frozen", "default", "random", "bayesopt")
-#: The methods that are co-design runs, and the ``design_learning`` each runs with: the method
-#: and its two controls (:data:`codesign.presets.DESIGN_LEARNINGS`).
-CODESIGN_METHODS = {"codesign": "reinforce", "null": "null", "frozen": "frozen"}
-#: The sweep budgets of the searches, as multiples of T, when the spec gives none.
-BUDGET_FACTORS = {"random": RANDOM_BUDGET_FACTOR, "bayesopt": BAYESOPT_BUDGET_FACTOR}
-#: Keys of a spec, and of its method tables.
+#: The built-in methods a study can run, in the order of its report (and of every table and
+#: plot of runs, :mod:`baselines.compare`): the registry's (:func:`baselines.methods.
+#: method_names` with ``study=True`` reads it as it is now).
+METHODS = method_names(study=True)
+#: The built-in methods that are co-design runs, and the ``design_learning`` each runs with:
+#: the method and its two controls (:data:`codesign.presets.DESIGN_LEARNINGS`).
+CODESIGN_METHODS = {m: REGISTRY[m].design_learning for m in method_names(CODESIGN)}
+#: The sweep budgets of the built-in searches, as multiples of T, when the spec gives none.
+BUDGET_FACTORS = {m: REGISTRY[m].budget_factor for m in method_names(SEARCH)}
+#: Keys of a spec.
 SPEC_KEYS = (
     "description", "envs", "timesteps", "preset", "overrides", "env_kwargs", "methods", "order",
     "hypotheses",
@@ -82,15 +90,8 @@ SPEC_KEYS = (
 #: longest first (the workers finish together); ``seed``, every run of a seed before those of
 #: the next (a study cut short has whole seeds of every method, not every seed of a few).
 ORDERS = ("budget", "seed")
-METHOD_KEYS = {
-    "codesign": ("seeds", "overrides"),
-    "null": ("seeds", "overrides"),
-    "frozen": ("seeds", "overrides"),
-    "default": ("seeds", "overrides"),
-    "retrain": ("seeds", "overrides", "source"),
-    "random": ("seeds", "overrides", "budget", "trial_fraction"),
-    "bayesopt": ("seeds", "overrides", "budget", "trial_fraction"),
-}
+#: The keys of each built-in method's table.
+METHOD_KEYS = {m: REGISTRY[m].keys for m in METHODS}
 
 
 class SpecError(ValueError):
@@ -258,9 +259,12 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
         raise check.fail(("methods",), "methods must hold at least one [methods.NAME] table")
     checked: dict[str, dict[str, Any]] = {}
     for name, table in methods.items():
-        checked[name] = _check_method(check, name, table, preset, overrides, timesteps)
-    if "retrain" in checked:
-        _check_retrain(check, checked)
+        checked[name] = _check_method(
+            check, name, table, preset=preset, overrides=overrides, timesteps=timesteps
+        )
+    for name in checked:
+        if REGISTRY[name].kind == RETRAIN:
+            _check_retrain(check, name, checked)
     order = data.get("order", "budget")
     if order not in ORDERS:
         raise check.fail(("order",), f"order = {order!r} must be one of {list(ORDERS)}")
@@ -271,7 +275,7 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
         preset=preset,
         overrides=overrides,
         env_kwargs={env: env_kwargs.get(env, {}) for env in envs},
-        methods={m: checked[m] for m in METHODS if m in checked},
+        methods={m: checked[m] for m in sorted(checked, key=method_key)},
         description=description,
         order=order,
         hypotheses=hypotheses,
@@ -334,7 +338,12 @@ def _check_env_kwargs(check: _Checker, table: Any, envs: list[str]) -> dict[str,
 
 
 def _check_overrides(
-    check: _Checker, preset: str, overrides: Any, path: tuple[str, ...], base: dict | None = None
+    check: _Checker,
+    preset: str,
+    overrides: Any,
+    path: tuple[str, ...],
+    *,
+    base: dict | None = None,
 ) -> dict[str, Any]:
     dotted = ".".join(path)
     if not isinstance(overrides, dict):
@@ -388,18 +397,21 @@ def _field_value(key: str, value: Any) -> tuple[Any, str | None]:
 
 
 def _check_method(
-    check: _Checker, name: str, table: Any, preset: str, overrides: dict, timesteps: int
+    check: _Checker, name: str, table: Any, *, preset: str, overrides: dict, timesteps: int
 ) -> dict[str, Any]:
     path = ("methods", name)
-    if name not in METHOD_KEYS:
-        raise check.fail(path, f"unknown method {name!r}; the methods are {list(METHODS)}")
+    design_learner_method(name)  # a plugin's design learner is a method once it is named
+    study = method_names(study=True)
+    if name not in study:
+        raise check.fail(path, f"unknown method {name!r}; the methods are {list(study)}")
+    method = REGISTRY[name]
     if not isinstance(table, dict):
         raise check.fail(path, f"methods.{name} must be a table: [methods.{name}]")
     for key in table:
-        if key not in METHOD_KEYS[name]:
+        if key not in method.keys:
             raise check.fail(
                 path + (key,),
-                f"unknown key {key!r} in [methods.{name}]; it takes {list(METHOD_KEYS[name])}",
+                f"unknown key {key!r} in [methods.{name}]; it takes {list(method.keys)}",
             )
     if "seeds" not in table:
         raise check.fail(path, f"[methods.{name}] has no seeds; list them: seeds = [0, 1, 2]")
@@ -413,23 +425,24 @@ def _check_method(
     if len(set(whole)) != len(whole):
         raise check.fail(path + ("seeds",), f"methods.{name}.seeds = {seeds!r} repeats a seed")
     merged = _check_overrides(
-        check, preset, table.get("overrides", {}), path + ("overrides",), overrides
+        check, preset, table.get("overrides", {}), path + ("overrides",), base=overrides
     )
-    if name in CODESIGN_METHODS and "design_learning" in merged:
+    if method.kind == CODESIGN and "design_learning" in merged:
+        others = " and ".join(f"[methods.{m}]" for m in method_names(CODESIGN) if m != name)
         raise check.fail(
             path,
             f"methods.{name} sets design_learning = {merged['design_learning']!r}; the method "
-            f"sets it ({CODESIGN_METHODS[name]!r}): run the controls as [methods.null] and "
-            "[methods.frozen]",
+            f"sets it ({method.design_learning!r}): run the other design learnings as "
+            f"{others}",
         )
     settings = resolve_settings(preset, **merged)
     out: dict[str, Any] = {"seeds": whole, "overrides": merged}
-    if name in CODESIGN_METHODS:
+    if method.kind == CODESIGN:
         try:
             settings.schedule.validate(timesteps, settings.rollout_size)
         except ValueError as err:
             raise check.fail(("timesteps",), f"timesteps for methods.{name}: {err}") from None
-    elif name in ("default", "retrain"):
+    elif method.kind in (FIXED, RETRAIN):
         if timesteps < settings.rollout_size:
             raise check.fail(
                 ("timesteps",),
@@ -437,52 +450,60 @@ def _check_method(
                 f"learner ({settings.algo}: {settings.rollout_size} steps); use timesteps = "
                 f"{settings.rollout_size} or more, or fewer envs or steps per rollout",
             )
-    elif name in SEARCHES:
-        budget = table.get("budget", BUDGET_FACTORS[name])
-        fraction = table.get("trial_fraction", DESIGN_FRACTION)
-        for key, value in (("budget", budget), ("trial_fraction", fraction)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                raise check.fail(
-                    path + (key,), f"methods.{name}.{key} = {value!r} must be a positive number"
-                )
-        total, trial = int(round(budget * timesteps)), int(round(fraction * timesteps))
-        if trial < settings.rollout_size:
-            raise check.fail(
-                path + ("trial_fraction",),
-                f"methods.{name}: a trial of trial_fraction x timesteps = {trial} steps is less "
-                f"than one rollout of the learner ({settings.algo}: {settings.rollout_size} "
-                f"steps); raise trial_fraction, or timesteps (to at least "
-                f"{smallest_budget(fraction, settings.rollout_size, round)} at this "
-                "trial_fraction)",
-            )
-        if total < trial:
-            raise check.fail(
-                path + ("budget",),
-                f"methods.{name}: the sweep's budget x timesteps = {total} steps is less than one "
-                f"trial ({trial} steps); raise budget or lower trial_fraction",
-            )
-        out.update(budget=float(budget), trial_fraction=float(fraction))
-    if name == "retrain":
-        out["source"] = table.get("source", "codesign")
+    elif method.kind == SEARCH:
+        out.update(_check_search(check, method, table, timesteps=timesteps, settings=settings))
+    if method.kind == RETRAIN:
+        out["source"] = table.get("source", method.source)
     return out
 
 
-def _check_retrain(check: _Checker, methods: dict[str, dict[str, Any]]) -> None:
-    source = methods["retrain"]["source"]
-    path = ("methods", "retrain", "source")
-    if source not in METHODS or source == "retrain":
-        others = [m for m in METHODS if m != "retrain"]
-        raise check.fail(path, f"methods.retrain.source = {source!r} must be one of {others}")
+def _check_search(
+    check: _Checker, method: Method, table: dict, *, timesteps: int, settings: Any
+) -> dict[str, float]:
+    """A search's ``budget`` and ``trial_fraction``, checked against one rollout."""
+    name, path = method.name, ("methods", method.name)
+    budget = table.get("budget", method.budget_factor)
+    fraction = table.get("trial_fraction", DESIGN_FRACTION)
+    for key, value in (("budget", budget), ("trial_fraction", fraction)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise check.fail(
+                path + (key,), f"methods.{name}.{key} = {value!r} must be a positive number"
+            )
+    total, trial = int(round(budget * timesteps)), int(round(fraction * timesteps))
+    if trial < settings.rollout_size:
+        raise check.fail(
+            path + ("trial_fraction",),
+            f"methods.{name}: a trial of trial_fraction x timesteps = {trial} steps is less "
+            f"than one rollout of the learner ({settings.algo}: {settings.rollout_size} "
+            f"steps); raise trial_fraction, or timesteps (to at least "
+            f"{smallest_budget(fraction, settings.rollout_size, round)} at this "
+            "trial_fraction)",
+        )
+    if total < trial:
+        raise check.fail(
+            path + ("budget",),
+            f"methods.{name}: the sweep's budget x timesteps = {total} steps is less than one "
+            f"trial ({trial} steps); raise budget or lower trial_fraction",
+        )
+    return {"budget": float(budget), "trial_fraction": float(fraction)}
+
+
+def _check_retrain(check: _Checker, name: str, methods: dict[str, dict[str, Any]]) -> None:
+    source = methods[name]["source"]
+    path = ("methods", name, "source")
+    others = [m for m in method_names(study=True) if REGISTRY[m].kind != RETRAIN]
+    if source not in others:
+        raise check.fail(path, f"methods.{name}.source = {source!r} must be one of {others}")
     if source not in methods:
         raise check.fail(
-            path if check.lines.line(path) else ("methods", "retrain"),
-            f"methods.retrain retrains the final designs of methods.{source}, which the spec "
+            path if check.lines.line(path) else ("methods", name),
+            f"methods.{name} retrains the final designs of methods.{source}, which the spec "
             f"does not run; add [methods.{source}] with the same seeds",
         )
-    missing = [s for s in methods["retrain"]["seeds"] if s not in methods[source]["seeds"]]
+    missing = [s for s in methods[name]["seeds"] if s not in methods[source]["seeds"]]
     if missing:
         raise check.fail(
-            ("methods", "retrain", "seeds"),
-            f"methods.retrain.seeds has {missing}, for which methods.{source} has no run to "
+            ("methods", name, "seeds"),
+            f"methods.{name}.seeds has {missing}, for which methods.{source} has no run to "
             f"retrain (its seeds are {methods[source]['seeds']})",
         )

@@ -21,12 +21,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.executors import LocalExecutor, SerialExecutor, TrialFn
-from baselines.spec import CODESIGN_METHODS, METHODS, SpecError, StudySpec, load_spec
+from baselines.executors import ClusterLostError, LocalExecutor, SerialExecutor, TrialFn
+from baselines.methods import CODESIGN, FIXED, RETRAIN, SEARCH, Method, get_method, method_key
+from baselines.spec import SpecError, StudySpec, load_spec
 from baselines.studydir import STUDY, STUDY_SPEC, StudyDir, run_name
-from baselines.sweep import SEARCHES, run_baseline
+from baselines.sweep import run_baseline
 from baselines.sweepdir import open_run
 from baselines.trainer import retrain
+from codesign.presets import DESIGN_LEARNINGS
 from codesign.rundir import RunDir, RunDirError
 from codesign.training import train
 
@@ -71,6 +73,7 @@ def plan(spec: StudySpec, out: str, command: list[str] | None = None) -> list[Pl
     T = spec.timesteps
     for env in spec.envs:
         for method, m in spec.methods.items():
+            record = get_method(method)
             for seed in m["seeds"]:
                 name = run_name(env, method, seed)
                 task: dict[str, Any] = {
@@ -85,61 +88,86 @@ def plan(spec: StudySpec, out: str, command: list[str] | None = None) -> list[Pl
                     "env_kwargs": spec.env_kwargs.get(env, {}),
                     "command": list(command or []),
                 }
+                if record.path is not None:  # a worker that does not know it imports it
+                    task["method_path"] = record.path
                 steps, source = T, None
-                if method in SEARCHES:
+                if record.kind == SEARCH:
                     trial = int(round(m["trial_fraction"] * T))
                     total = int(round(m["budget"] * T))
                     task.update(design_timesteps=trial, total_timesteps=total)
                     steps = (total // trial) * trial
-                if method == "retrain":
+                if record.kind == RETRAIN:
                     source = run_name(env, m["source"], seed)
                     task["source"] = os.path.join(out, source)
                 runs.append(PlannedRun(name, env, method, seed, steps, source, task))
-    order = {m: i for i, m in enumerate(METHODS)}
+    order = lambda r: method_key(r.method)[0]  # noqa: E731 - the report's order of methods
     if spec.order == "seed":  # whole seeds first; within one, as below
-        return sorted(runs, key=lambda r: (r.seed, -r.steps, order[r.method], r.env_id))
-    return sorted(runs, key=lambda r: (-r.steps, order[r.method], r.env_id, r.seed))
+        return sorted(runs, key=lambda r: (r.seed, -r.steps, order(r), r.env_id))
+    return sorted(runs, key=lambda r: (-r.steps, order(r), r.env_id, r.seed))
 
 
 def run_study_run(task: dict[str, Any]) -> dict[str, Any]:
     """Run one run of a study (in a worker); return its ``final.json`` record.
 
-    A co-design run with a ``config.json`` resumes from its checkpoint, and so does a retrain
-    that was killed; a sweep resumes from its finished trials (and a killed trial from its
-    checkpoint). An earlier failure is forgotten first.
+    The method is the registry's of the task's name (:func:`baselines.methods.get_method`; one
+    registered at run time is imported from its record's ``path``), and its kind says how the
+    run is made. A co-design run with a ``config.json`` resumes from its checkpoint, and so
+    does a retrain that was killed; a sweep resumes from its finished trials (and a killed
+    trial from its checkpoint). An earlier failure is forgotten first.
     """
+    method = get_method(task["method"], task.get("method_path"))
     run = open_run(task["out"])
     run.clear_failure()
     if run.exists() and not os.listdir(run.path):
         os.rmdir(run.path)  # left by a failure recorded before the run had made anything
-    method, env_id, T = task["method"], task["env_id"], int(task["timesteps"])
     common = {"env_kwargs": task["env_kwargs"], **task["overrides"]}
-    if method in CODESIGN_METHODS:
-        if method != "codesign":
-            common["design_learning"] = CODESIGN_METHODS[method]
-        if run.exists() and not run.has_config:
-            raise RunDirError(
-                f"{run.path} exists but holds no config.json: it is not a run of this study; "
-                "move it away and run the study again"
-            )
-        result = train(
-            env_id, T, seed=task["seed"], out=run.path, preset=task["preset"],
-            resume=run.has_config, command=task.get("command") or None, **common,
-        )  # fmt: skip
-    elif method == "retrain":
-        result = retrain(
-            task["source"], T, seed=task["seed"], out=run.path, preset=task["preset"],
-            command=task.get("command") or None, **common,
-        )  # fmt: skip
-    else:
-        result = run_baseline(
-            method, env_id, T, seed=task["seed"], out=run.path,
-            design_timesteps=task.get("design_timesteps"),
-            total_timesteps=task.get("total_timesteps"),
-            preset=task["preset"], executor=SerialExecutor(),
-            command=task.get("command") or None, **common,
-        )  # fmt: skip
-    return result.to_dict()
+    return _RUNS[method.kind](method, task, run, common).to_dict()
+
+
+def _run_codesign(method: Method, task: dict[str, Any], run: RunDir, common: dict) -> Any:
+    """A co-design run with the method's design learning."""
+    if method.design_learning != DESIGN_LEARNINGS[0]:
+        # A control sets its own; the method's (reinforce, the first) is the preset's, which a
+        # spec may not override.
+        common["design_learning"] = method.design_learning
+    if run.exists() and not run.has_config:
+        raise RunDirError(
+            f"{run.path} exists but holds no config.json: it is not a run of this study; "
+            "move it away and run the study again"
+        )
+    return train(
+        task["env_id"], int(task["timesteps"]), seed=task["seed"], out=run.path,
+        preset=task["preset"], resume=run.has_config, command=task.get("command") or None,
+        **common,
+    )  # fmt: skip
+
+
+def _run_retrain(method: Method, task: dict[str, Any], run: RunDir, common: dict) -> Any:
+    """The learner from scratch on the final design of the task's source run."""
+    return retrain(
+        task["source"], int(task["timesteps"]), seed=task["seed"], out=run.path,
+        preset=task["preset"], command=task.get("command") or None, **common,
+    )  # fmt: skip
+
+
+def _run_sweep(method: Method, task: dict[str, Any], run: RunDir, common: dict) -> Any:
+    """A baseline's sweep, its trials one after another in this worker."""
+    return run_baseline(
+        method.name, task["env_id"], int(task["timesteps"]), seed=task["seed"], out=run.path,
+        design_timesteps=task.get("design_timesteps"),
+        total_timesteps=task.get("total_timesteps"),
+        preset=task["preset"], executor=SerialExecutor(),
+        command=task.get("command") or None, **common,
+    )  # fmt: skip
+
+
+#: How a study makes a run of each kind of method (:data:`baselines.methods.KINDS`).
+_RUNS: dict[str, Callable[[Method, dict[str, Any], RunDir, dict], Any]] = {
+    CODESIGN: _run_codesign,
+    RETRAIN: _run_retrain,
+    FIXED: _run_sweep,
+    SEARCH: _run_sweep,
+}
 
 
 @dataclass(frozen=True)
@@ -172,6 +200,7 @@ def run_study(
     out: str,
     executor: Any = None,
     run_fn: TrialFn = run_study_run,
+    *,
     progress: Callable[[StudyProgress], None] | None = None,
     command: list[str] | None = None,
     restore: str | None = None,
@@ -200,19 +229,12 @@ def run_study(
         KeyboardInterrupt: Passed on after ``study.json`` is written and the runs in flight
             have ended (the executor's ``stop``; they keep what they saved: run the study again
             to continue), with the lock held until then.
+        ClusterLostError: If the executor's cluster went away mid-study (a Ray cluster whose
+            head stopped), after ``study.json`` is written with the runs in flight pending: the
+            message says that the finished runs are kept and the same command continues.
     """
-    spec, text = load_spec(spec_path)
+    spec, text, saved = _check_study(spec_path, out)
     study = StudyDir(out)
-    saved = study.state()
-    if saved is None and study.exists() and os.listdir(study.path):
-        raise RunDirError(
-            f"{out} exists and is not a study directory (no {STUDY}); choose another --out"
-        )
-    if saved is not None and (changed := _spec_changes(saved, spec)):
-        raise RunDirError(
-            f"{out} holds a different study (the specs differ in {changed}); choose another "
-            f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
-        )
     runs = plan(spec, out, command)
     restored = _restorable(restore, spec, runs) if restore is not None else []
     executor = executor if executor is not None else LocalExecutor(1)
@@ -275,7 +297,7 @@ def run_study(
                     RunDir(run.out).write_failure({"run": task, **outcome})
                     entry.update(status="failed", error=outcome["error"])
                     emit(f"failed {name}: {outcome['error']}")
-        except BaseException:
+        except BaseException as err:
             for name in running:
                 status[name]["status"] = "pending"
                 status[name].pop("started", None)
@@ -285,8 +307,46 @@ def run_study(
             stop = getattr(executor, "stop", None)
             if callable(stop):
                 stop()
+            if isinstance(err, ClusterLostError):
+                done = sum(1 for entry in status.values() if entry["status"] == "done")
+                raise ClusterLostError(
+                    f"{err}: the study's {done} finished run(s) are kept in {out}; once the "
+                    "cluster is back, the same command continues the study"
+                ) from None
             raise
     return state
+
+
+def check_study(spec_path: str, out: str, restore: str | None = None) -> None:
+    """Check what :func:`run_study` checks before it runs anything, and run nothing: the spec,
+    that ``out`` holds this study or nothing, that no other process runs it, and ``restore``'s
+    export (the command refuses bad input with this before an executor starts).
+
+    Raises:
+        SpecError: If the spec is wrong.
+        RunDirError: As :func:`run_study` would, before its first run.
+    """
+    spec, _, _ = _check_study(spec_path, out)
+    StudyDir(out).check_unlocked()
+    if restore is not None:
+        _restorable(restore, spec, plan(spec, out))
+
+
+def _check_study(spec_path: str, out: str) -> tuple[StudySpec, str, dict[str, Any] | None]:
+    """The spec, its text and the ``study.json`` in ``out`` (None: a new study), checked."""
+    spec, text = load_spec(spec_path)
+    study = StudyDir(out)
+    saved = study.state()
+    if saved is None and study.exists() and os.listdir(study.path):
+        raise RunDirError(
+            f"{out} exists and is not a study directory (no {STUDY}); choose another --out"
+        )
+    if saved is not None and (changed := _spec_changes(saved, spec)):
+        raise RunDirError(
+            f"{out} holds a different study (the specs differ in {changed}); choose another "
+            f"--out, or run it with its own spec ({study.file(STUDY_SPEC)})"
+        )
+    return spec, text, saved
 
 
 def _spec_changes(state: dict[str, Any], spec: StudySpec) -> list[str]:

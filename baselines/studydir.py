@@ -86,10 +86,8 @@ class StudyDir(Directory):
         os.replace(tmp, self.file(SUMMARY))
         return self.file(SUMMARY)
 
-    @contextlib.contextmanager
-    def locked(self) -> Iterator[None]:
-        """Hold ``study.lock`` while working on the study: a second ``baselines study run`` of
-        the same directory is refused instead of writing the same runs at the same time.
+    def check_unlocked(self) -> None:
+        """Raise unless no other live process holds ``study.lock``.
 
         Raises:
             RunDirError: If a live process holds the lock.
@@ -106,6 +104,17 @@ class StudyDir(Directory):
                     f"{self.path} is being run by another process (pid {pid}); wait for it or "
                     f"stop it. If no such run is going, delete {path}"
                 )
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold ``study.lock`` while working on the study: a second ``baselines study run`` of
+        the same directory is refused instead of writing the same runs at the same time.
+
+        Raises:
+            RunDirError: If a live process holds the lock.
+        """
+        path = self.file(STUDY_LOCK)
+        self.check_unlocked()
         os.makedirs(self.path, exist_ok=True)
         tmp = f"{path}.{os.getpid()}.tmp"
         with open(tmp, "w", encoding="utf-8") as f:

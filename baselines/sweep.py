@@ -41,12 +41,16 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from baselines.bayesopt import N_INITIAL_POINTS
 from baselines.executors import LocalExecutor, TrialFn
+from baselines.methods import FIXED, METHODS, SEARCH, Method, get_method, method_names
+from baselines.search import Search
 from baselines.sweepdir import SweepDir
 from baselines.trainer import train_fixed_design
 from codesign.checkpoint import load_policy
@@ -57,16 +61,17 @@ from codesign.record import RunResult
 from codesign.rundir import RunDir
 from gym_morph import DesignLike, DesignSpace
 
-#: The paper gives random sampling three times the method's budget.
-RANDOM_BUDGET_FACTOR = 3
+#: The paper gives random sampling three times the method's budget (its method record's).
+RANDOM_BUDGET_FACTOR = METHODS["random"].budget_factor
 #: The paper gives Bayesian optimization the method's budget ("about 10 designs").
-BAYESOPT_BUDGET_FACTOR = 1
-#: Default budget of one trial of random search and Bayesian optimization, as a fraction of T.
+BAYESOPT_BUDGET_FACTOR = METHODS["bayesopt"].budget_factor
+#: Default budget of one trial of a search, as a fraction of T.
 DESIGN_FRACTION = 0.1
-#: The methods that choose among trials, and so re-evaluate the chosen one on fresh seeds.
-SEARCHES = ("random", "bayesopt")
-#: The methods of :func:`run_baseline`: the default body, a hand-chosen one, the searches.
-BASELINES = ("default", "fixed", *SEARCHES)
+#: The built-in methods that choose among trials, and so re-evaluate the chosen one on fresh
+#: seeds (the registry's searches: :func:`baselines.methods.method_names`).
+SEARCHES = method_names(SEARCH)
+#: The built-in methods of :func:`run_baseline`: the fixed bodies and the searches.
+BASELINES = method_names((FIXED, SEARCH))
 #: Settings that sweeps of older versions did not record, and what their absence meant.
 _SETTINGS_BEFORE = {"env_kwargs": {}, "reevaluate": False, "design": None}
 
@@ -126,6 +131,25 @@ def reevaluate_trial(spec: dict[str, Any]) -> dict[str, Any]:
     return {**scores, "eval_episodes": settings.eval_episodes}
 
 
+def check_sweep_dir(out: str, settings: dict[str, Any]) -> bool:
+    """Whether ``out`` holds the sweep of ``settings`` already (False: no sweep yet).
+
+    Raises:
+        ValueError: If it holds a different sweep.
+    """
+    saved = SweepDir(out).sweep_settings()
+    if saved is None:
+        return False
+    saved = {**_SETTINGS_BEFORE, **saved}
+    if saved != json.loads(json.dumps(settings)):
+        changed = sorted(k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k))
+        raise ValueError(
+            f"{out} holds a different sweep (settings differ in {changed}); choose "
+            "another --out, or repeat the original command to resume it"
+        )
+    return True
+
+
 class Sweep:
     """The trials of one baseline run, in a directory that survives being killed.
 
@@ -143,6 +167,7 @@ class Sweep:
         self,
         out: str,
         settings: dict[str, Any],
+        *,
         trial_fn: TrialFn = train_trial,
         executor: Any = None,
         progress: bool = False,
@@ -154,18 +179,7 @@ class Sweep:
         self.reevaluate_fn = reevaluate_fn
         self.executor = executor if executor is not None else LocalExecutor(1)
         self.progress = progress
-        saved = self.dir.sweep_settings()
-        if saved is not None:
-            saved = {**_SETTINGS_BEFORE, **saved}
-            if saved != json.loads(json.dumps(settings)):
-                changed = sorted(
-                    k for k in set(saved) | set(settings) if saved.get(k) != settings.get(k)
-                )
-                raise ValueError(
-                    f"{out} holds a different sweep (settings differ in {changed}); choose "
-                    "another --out, or repeat the original command to resume it"
-                )
-        else:
+        if not check_sweep_dir(out, settings):
             self.dir.create_sweep(settings)
         self.settings = settings
         self.records: dict[str, dict[str, Any]] = {}
@@ -229,7 +243,7 @@ class Sweep:
             return None
         return max(self.records.values(), key=lambda r: r["return_mean"])
 
-    def finish(self, method: str, seed: int, reevaluate: bool = False) -> RunResult:
+    def finish(self, method: str, seed: int, *, reevaluate: bool = False) -> RunResult:
         """Write ``trials.csv`` and the sweep's ``final.json``; return the latter.
 
         With ``reevaluate`` (a search), the best trial by its selection score is scored again
@@ -319,9 +333,11 @@ class Sweep:
 
 
 def _spec(
-    env_id, trial, design_u, space, timesteps, seed, preset, method, out, overrides, env_kwargs,
-    command, design=None,
-):  # fmt: skip
+    *, env_id: str, trial: str, design_u: Any, space: DesignSpace, timesteps: int, seed: int,
+    preset: str, method: str, out: str, overrides: dict[str, Any], evaluation: str,
+    env_kwargs: dict[str, Any], command: list[str] | None, design: Any = None,
+) -> dict[str, Any]:  # fmt: skip
+    """One trial's spec (what :func:`train_trial` gets), JSON-ready."""
     if design is not None:  # a hand-chosen body, as given (not through the normalized cube)
         u = [float(v) for v in space.normalize(design)]
         design = space.as_dict(design)
@@ -339,7 +355,7 @@ def _spec(
         "method": method,
         "out": SweepDir(out).trial(trial).path,
         "overrides": overrides,
-        "evaluation": "selection" if method in SEARCHES else "final",
+        "evaluation": evaluation,
         "env_kwargs": env_kwargs,
         "command": command,
     }
@@ -380,10 +396,120 @@ def _check_rollout(settings: Preset, steps: int, what: str) -> None:
     )
 
 
+@dataclass(frozen=True, kw_only=True)
+class _Plan:
+    """A baseline's run, checked: what :func:`run_baseline` needs before its first trial."""
+
+    method: Method
+    space: DesignSpace
+    body: Any
+    env_kwargs: dict[str, Any]
+    design_timesteps: int
+    n_trials: int
+    options: dict[str, Any]
+    settings: dict[str, Any]
+
+
+def _plan(
+    method: str, env_id: str, timesteps: int, *, seed: int, design_timesteps: int | None,
+    total_timesteps: int | None, preset: str, workers: int, space: DesignSpace | None,
+    n_initial_points: int, env_kwargs: Mapping[str, Any] | None, design: DesignLike | None,
+    overrides: dict[str, Any],
+) -> _Plan:  # fmt: skip
+    """Check a baseline's settings whole (see :func:`run_baseline`), before anything runs."""
+    runs = method_names((FIXED, SEARCH))
+    if method not in runs:
+        raise ValueError(f"method={method!r} must be one of {list(runs)}")
+    record = get_method(method)
+    if (design is not None) != record.given_design:
+        given = [m for m in runs if METHODS[m].given_design]
+        raise ValueError(
+            f"method={given[0]!r} trains on the given design: pass design=...; the other "
+            f"methods choose theirs (for a hand-chosen body use method={given[0]!r})"
+        )
+    if timesteps <= 0:
+        raise ValueError(f"timesteps={timesteps} must be positive")
+    if workers < 1:
+        raise ValueError(f"workers={workers} must be >= 1")
+    env_kwargs = check_env_kwargs(env_kwargs)
+    space = space if space is not None else check_design_env(env_id, env_kwargs)
+    try:
+        body = None if design is None else space.validate(design)
+    except KeyError as err:  # an unknown parameter name: a bad value like the others
+        raise ValueError(err.args[0]) from None
+    resolved = resolve_settings(preset, **overrides)
+    searches = record.kind == SEARCH
+    if not searches:
+        design_timesteps, total = int(timesteps), int(timesteps)
+        _check_rollout(resolved, timesteps, "timesteps")
+    else:
+        given = design_timesteps
+        design_timesteps, total = _budgets(
+            timesteps, design_timesteps, total_timesteps, record.budget_factor
+        )
+        _check_rollout(resolved, design_timesteps, "design_timesteps" if given else "trial")
+    n_trials = total // design_timesteps
+    options = {k: v for k, v in {"n_initial_points": n_initial_points}.items()
+               if k in record.search_options}  # fmt: skip
+    settings = {
+        "method": method,
+        "env_id": env_id,
+        "timesteps": int(timesteps),
+        "seed": int(seed),
+        "design_timesteps": design_timesteps,
+        "total_timesteps": total,
+        "trials": n_trials,
+        "preset": preset,
+        "overrides": overrides,
+        "n_initial_points": options.get("n_initial_points"),
+        "env_kwargs": env_kwargs,
+        "reevaluate": searches,
+        "design": None if body is None else space.as_dict(body),
+    }
+    return _Plan(
+        method=record, space=space, body=body, env_kwargs=env_kwargs,
+        design_timesteps=design_timesteps, n_trials=n_trials, options=options, settings=settings,
+    )  # fmt: skip
+
+
+def check_baseline(
+    method: str,
+    env_id: str,
+    timesteps: int,
+    *,
+    seed: int = 0,
+    out: str = "runs/baseline",
+    design_timesteps: int | None = None,
+    total_timesteps: int | None = None,
+    preset: str = DEFAULT_PRESET,
+    workers: int = 1,
+    space: DesignSpace | None = None,
+    n_initial_points: int = N_INITIAL_POINTS,
+    env_kwargs: Mapping[str, Any] | None = None,
+    design: DesignLike | None = None,
+    **overrides: Any,
+) -> None:
+    """Check what :func:`run_baseline` would check before its first trial, and run nothing:
+    the method, budgets, settings, env keywords, design, and that ``out`` holds no other sweep
+    (the command refuses bad input with this before any work).
+
+    Raises:
+        ValueError: What is wrong, and how to fix it.
+    """
+    plan = _plan(
+        method, env_id, timesteps, seed=seed, design_timesteps=design_timesteps,
+        total_timesteps=total_timesteps, preset=preset, workers=workers, space=space,
+        n_initial_points=n_initial_points, env_kwargs=env_kwargs, design=design,
+        overrides=overrides,
+    )  # fmt: skip
+    check_sweep_dir(out, plan.settings)
+
+
 def run_baseline(
     method: str,
     env_id: str,
     timesteps: int,
+    *,
     seed: int = 0,
     out: str = "runs/baseline",
     design_timesteps: int | None = None,
@@ -393,7 +519,7 @@ def run_baseline(
     workers: int = 1,
     trial_fn: TrialFn = train_trial,
     space: DesignSpace | None = None,
-    n_initial_points: int = 3,
+    n_initial_points: int = N_INITIAL_POINTS,
     progress: bool = False,
     env_kwargs: Mapping[str, Any] | None = None,
     reevaluate_fn: TrialFn = reevaluate_trial,
@@ -407,19 +533,21 @@ def run_baseline(
     and that a trial holds at least one rollout of the learner (else every trial would fail).
 
     Args:
-        method: ``"default"``, ``"fixed"`` (the learner on ``design`` for T), ``"random"`` or
-            ``"bayesopt"``.
+        method: A registered method of kind ``fixed`` or ``search``
+            (:mod:`baselines.methods`): ``"default"``, ``"fixed"`` (the learner on ``design``
+            for T), ``"random"``, ``"bayesopt"``, or one registered since.
         env_id: An env with the gym_morph design API.
         timesteps: T, the co-design budget the baseline is compared with.
         seed: Seeds the design draws, the optimizer and every trial.
         out: The sweep directory (resumed if it holds the same sweep).
-        design_timesteps: Budget of one trial (``random``, ``bayesopt``; default T / 10).
-        total_timesteps: Budget of the whole sweep (default: :data:`RANDOM_BUDGET_FACTOR` T
-            for ``random``, :data:`BAYESOPT_BUDGET_FACTOR` T for ``bayesopt``; ``default``
-            always uses T in one trial).
+        design_timesteps: Budget of one trial (a search; default T / 10).
+        total_timesteps: Budget of the whole sweep (a search; default: the method's
+            ``budget_factor`` T, :data:`RANDOM_BUDGET_FACTOR` T for ``random``,
+            :data:`BAYESOPT_BUDGET_FACTOR` T for ``bayesopt``; a fixed body always uses T in
+            one trial).
         preset: The preset (the method's).
         executor: A :mod:`baselines.executors` executor; default local processes.
-        workers: Trials at once (also the size of Bayesian optimization's batches).
+        workers: Trials at once (also the size of an adaptive search's batches).
         trial_fn: Runs one trial (tests pass cheap synthetic objectives here).
         space: The design space (default: read from ``env_id``).
         n_initial_points: Random points before the GP proposes (``bayesopt``).
@@ -434,118 +562,81 @@ def run_baseline(
     Raises:
         ValueError: On a bad method, budget, setting, env keyword or design, before any trial.
     """
-    if method not in BASELINES:
-        raise ValueError(f"method={method!r} must be one of {list(BASELINES)}")
-    if (design is not None) != (method == "fixed"):
-        raise ValueError(
-            "method='fixed' trains on the given design: pass design=...; the other methods "
-            "choose theirs (for a hand-chosen body use method='fixed')"
-        )
-    if timesteps <= 0:
-        raise ValueError(f"timesteps={timesteps} must be positive")
-    if workers < 1:
-        raise ValueError(f"workers={workers} must be >= 1")
-    env_kwargs = check_env_kwargs(env_kwargs)
-    space = space if space is not None else check_design_env(env_id, env_kwargs)
-    try:
-        body = None if design is None else space.validate(design)
-    except KeyError as err:  # an unknown parameter name: a bad value like the others
-        raise ValueError(err.args[0]) from None
-    resolved = resolve_settings(preset, **overrides)
-    if method in ("default", "fixed"):
-        design_timesteps, total = int(timesteps), int(timesteps)
-        _check_rollout(resolved, timesteps, "timesteps")
-    else:
-        given = design_timesteps
-        factor = RANDOM_BUDGET_FACTOR if method == "random" else BAYESOPT_BUDGET_FACTOR
-        design_timesteps, total = _budgets(timesteps, design_timesteps, total_timesteps, factor)
-        _check_rollout(resolved, design_timesteps, "design_timesteps" if given else "trial")
-    n_trials = total // design_timesteps
-    settings = {
-        "method": method,
-        "env_id": env_id,
-        "timesteps": int(timesteps),
-        "seed": int(seed),
-        "design_timesteps": design_timesteps,
-        "total_timesteps": total,
-        "trials": n_trials,
-        "preset": preset,
-        "overrides": overrides,
-        "n_initial_points": n_initial_points if method == "bayesopt" else None,
-        "env_kwargs": env_kwargs,
-        "reevaluate": method in SEARCHES,
-        "design": None if body is None else space.as_dict(body),
-    }
+    plan = _plan(
+        method, env_id, timesteps, seed=seed, design_timesteps=design_timesteps,
+        total_timesteps=total_timesteps, preset=preset, workers=workers, space=space,
+        n_initial_points=n_initial_points, env_kwargs=env_kwargs, design=design,
+        overrides=overrides,
+    )  # fmt: skip
+    record, space, body, env_kwargs = plan.method, plan.space, plan.body, plan.env_kwargs
+    design_timesteps, n_trials, options = plan.design_timesteps, plan.n_trials, plan.options
+    searches = record.kind == SEARCH
     executor = executor or LocalExecutor(workers)
-    sweep = Sweep(out, settings, trial_fn, executor, progress, reevaluate_fn)
+    sweep = Sweep(
+        out, plan.settings, trial_fn=trial_fn, executor=executor, progress=progress,
+        reevaluate_fn=reevaluate_fn,
+    )  # fmt: skip
     bar = tqdm(total=n_trials, unit="trial", desc=method, disable=not progress)
     spec = lambda trial, u, i: _spec(  # noqa: E731
-        env_id, trial, u, space, design_timesteps, seed * 1000 + i, preset, method, out,
-        overrides, env_kwargs, command, body,
+        env_id=env_id, trial=trial, design_u=u, space=space, timesteps=design_timesteps,
+        seed=seed * 1000 + i, preset=preset, method=method, out=out, overrides=overrides,
+        evaluation="selection" if searches else "final", env_kwargs=env_kwargs,
+        command=command, design=body,
     )  # fmt: skip
     try:
-        if method in ("default", "fixed"):
-            sweep.run([spec("t000", None, 0)], bar)
-        elif method == "random":
-            rng = np.random.default_rng(seed)
-            us = rng.uniform(-1.0, 1.0, size=(n_trials, space.dim))
-            sweep.run([spec(f"t{i:03d}", us[i], i) for i in range(n_trials)], bar)
+        if searches:
+            search = record.search(space.dim, seed=seed, n_trials=n_trials, **options)
+            _run_search(sweep, search, n_trials=n_trials, workers=workers, spec=spec, bar=bar)
         else:
-            _bayesopt(sweep, space, n_trials, workers, seed, n_initial_points, spec, bar)
-        return sweep.finish(method, seed, reevaluate=method in SEARCHES)
+            sweep.run([spec("t000", None, 0)], bar)
+        return sweep.finish(method, seed, reevaluate=searches)
     finally:
         bar.close()
         sweep.close()
 
 
-def _bayesopt(
+def _run_search(
     sweep: Sweep,
-    space: DesignSpace,
+    search: Search,
+    *,
     n_trials: int,
     workers: int,
-    seed: int,
-    n_initial_points: int,
     spec: Callable[[str, Any, int], dict[str, Any]],
     bar: tqdm,
 ) -> None:
-    from skopt import Optimizer
+    """The sweep's trials on the points ``search`` asks for, told to it as each batch ends.
 
-    # skopt minimizes: it is told -return. A failed evaluation (saved as null) is told the worst
-    # value seen so far (or 0), so that the optimizer moves away from it instead of asking for it
-    # again.
-    optimizer = Optimizer(
-        [(-1.0, 1.0)] * space.dim,
-        base_estimator="GP",
-        n_initial_points=min(n_initial_points, n_trials),
-        random_state=seed,
-    )
-    state: dict[str, list] = {"trials": [], "x": [], "y": [], "status": []}
+    Trial ``i`` is ``tNNN``, the i-th point asked. A search that is not adaptive is asked for
+    every trial at once (they run in parallel); an adaptive one for a batch of ``workers``.
+    The search's ``log`` file keeps every evaluated point (``x``), its value (``y``: minus its
+    return, as an optimizer minimizes; null for a failed trial), trial id and status, in the
+    order they ended, written as each evaluation ends, before its batch is told.
+    """
+    log: dict[str, list] = {"trials": [], "x": [], "y": [], "status": []}
     done = 0
     while done < n_trials:
-        k = min(workers, n_trials - done)
-        xs = optimizer.ask(n_points=k) if k > 1 else [optimizer.ask()]
-        specs = [spec(f"t{done + j:03d}", x, done + j) for j, x in enumerate(xs)]
-        # A trial that finished before a kill is reused only if it ran the point asked now
-        # (the same seed and the same told points make the optimizer ask the same points).
-        for s in specs:
-            record = sweep.finished(s["trial"])
-            if record is not None and not np.allclose(record.get("u") or [], s["u"]):
-                sweep.trial_dir(s["trial"]).remove_final()
+        left = n_trials - done
+        points = search.ask(min(workers, left) if search.adaptive else left)
+        specs = [spec(f"t{done + j:03d}", x, done + j) for j, x in enumerate(points)]
+        if search.adaptive:
+            # A trial that finished before a kill is reused only if it ran the point asked now
+            # (the same seed and the same told values make the search ask the same points).
+            for s in specs:
+                record = sweep.finished(s["trial"])
+                if record is not None and not np.allclose(record.get("u") or [], s["u"]):
+                    sweep.trial_dir(s["trial"]).remove_final()
         values: dict[str, float | None] = {}
 
-        def record(s: dict[str, Any], outcome: dict[str, Any]) -> None:
-            # Saved as each evaluation ends, before the batch is told to the optimizer.
+        def evaluated(s: dict[str, Any], outcome: dict[str, Any]) -> None:
             ok = outcome["status"] == "ok"
-            values[s["trial"]] = -outcome["record"]["return_mean"] if ok else None
-            state["trials"].append(s["trial"])
-            state["x"].append(s["u"])
-            state["y"].append(values[s["trial"]])
-            state["status"].append(outcome["status"])
-            sweep.dir.write_bayesopt(state)
+            values[s["trial"]] = outcome["record"]["return_mean"] if ok else None
+            if search.log is not None:
+                log["trials"].append(s["trial"])
+                log["x"].append(s["u"])
+                log["y"].append(-values[s["trial"]] if ok else None)
+                log["status"].append(outcome["status"])
+                sweep.dir.write_evaluations(search.log, log)
 
-        sweep.run(specs, bar, on_outcome=record)
-        told = [y for y in state["y"] if y is not None]
-        worst = max(told) if told else 0.0
-        ys = [worst if values[s["trial"]] is None else values[s["trial"]] for s in specs]
-        optimizer.tell([list(x) for x in xs], ys)
-        done += k
+        sweep.run(specs, bar, on_outcome=evaluated)
+        search.tell(points, [values[s["trial"]] for s in specs])
+        done += len(points)

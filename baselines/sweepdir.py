@@ -126,7 +126,12 @@ class SweepDir(RunDir):
 
     def write_bayesopt(self, state: dict[str, Any]) -> None:
         """Write ``bayesopt.json``: every evaluated point and value so far."""
-        write_json_atomic(self.file(BAYESOPT), state)
+        self.write_evaluations(BAYESOPT, state)
+
+    def write_evaluations(self, name: str, state: dict[str, Any]) -> None:
+        """Write a search's log ``name`` (``bayesopt.json``): every evaluated point and value so
+        far (atomically)."""
+        write_json_atomic(self.file(name), state)
 
     def reevaluation(self) -> dict[str, Any] | None:
         """The sweep's ``reevaluation.json`` (the best trial scored again), or None."""

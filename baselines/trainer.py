@@ -32,6 +32,7 @@ def train_fixed_design(
     env_id: str,
     design: Any,
     total_timesteps: int,
+    *,
     seed: int = 0,
     out: str | None = None,
     preset: str | Preset | Mapping[str, Any] = DEFAULT_PRESET,
@@ -91,6 +92,7 @@ def train_fixed_design(
 def retrain(
     run_dir: str,
     total_timesteps: int,
+    *,
     seed: int = 0,
     out: str | None = None,
     preset: str | Preset | Mapping[str, Any] | None = None,
@@ -127,14 +129,10 @@ def retrain(
         RunDirError: If ``run_dir`` is not a finished run, or ``out`` holds something else.
         ValueError: On bad settings, before training.
     """
-    source = open_run(run_dir)
-    found = source.final()
-    base = source.settings() if preset is None else preset
-    settings = resolve_settings(base, n_envs=n_envs, **overrides)
-    env_kwargs = source.env_kwargs() if env_kwargs is None else check_env_kwargs(env_kwargs)
-    origin = os.path.normpath(source.path)
-    if out is not None:
-        _check_retrain_dir(RunDir(out), origin, found.env_id, total_timesteps, seed, env_kwargs)
+    found, settings, env_kwargs, origin = _resolve_retrain(
+        run_dir, total_timesteps, seed=seed, out=out, preset=preset, n_envs=n_envs,
+        env_kwargs=env_kwargs, overrides=overrides,
+    )  # fmt: skip
     return train_fixed_design(
         found.env_id,
         found.design,
@@ -151,8 +149,64 @@ def retrain(
     )
 
 
+def check_retrain(
+    run_dir: str,
+    total_timesteps: int,
+    *,
+    seed: int = 0,
+    out: str | None = None,
+    preset: str | Preset | Mapping[str, Any] | None = None,
+    n_envs: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    **overrides: Any,
+) -> None:
+    """Check what :func:`retrain` checks before it trains, and train nothing (the command
+    refuses bad input with this before any work).
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished run, or ``out`` holds something else.
+        ValueError: On bad settings.
+    """
+    _resolve_retrain(
+        run_dir, total_timesteps, seed=seed, out=out, preset=preset, n_envs=n_envs,
+        env_kwargs=env_kwargs, overrides=overrides,
+    )  # fmt: skip
+
+
+def _resolve_retrain(
+    run_dir: str,
+    total_timesteps: int,
+    *,
+    seed: int,
+    out: str | None,
+    preset: str | Preset | Mapping[str, Any] | None,
+    n_envs: int | None,
+    env_kwargs: Mapping[str, Any] | None,
+    overrides: dict[str, Any],
+) -> tuple[RunResult, Preset, dict[str, Any], str]:
+    """The source's result, the settings, the env keywords and the source's path, checked."""
+    source = open_run(run_dir)
+    found = source.final()
+    base = source.settings() if preset is None else preset
+    settings = resolve_settings(base, n_envs=n_envs, **overrides)
+    env_kwargs = source.env_kwargs() if env_kwargs is None else check_env_kwargs(env_kwargs)
+    origin = os.path.normpath(source.path)
+    if out is not None:
+        _check_retrain_dir(
+            RunDir(out), origin=origin, env_id=found.env_id, timesteps=total_timesteps,
+            seed=seed, env_kwargs=env_kwargs,
+        )  # fmt: skip
+    return found, settings, env_kwargs, origin
+
+
 def _check_retrain_dir(
-    run: RunDir, origin: str, env_id: str, timesteps: int, seed: int, env_kwargs: dict[str, Any]
+    run: RunDir,
+    *,
+    origin: str,
+    env_id: str,
+    timesteps: int,
+    seed: int,
+    env_kwargs: dict[str, Any],
 ) -> None:
     """Refuse an ``out`` that holds anything but an unfinished retrain of the same run."""
     if not run.exists():

@@ -7,6 +7,7 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
     episodes.csv           every training episode: step, component, return, length, design
     design_history.jsonl   (co-design) the distribution after every update, pruning, phase change
     design_trend.csv       (an exported co-design run) the history's marginals, in its place
+    curve.csv              (an exported run) its learning curve, thinned, in progress.csv's place
     histograms.jsonl       (co-design) reward-histogram samples: designs and their returns
     checkpoint/            the latest checkpoint, replaced atomically (codesign.checkpoint)
     final.json             the result (codesign.record.RunResult): design, return, steps used
@@ -15,7 +16,9 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
                            pictures (``codesign render``, the demo)
 
 Sweep and study directories are the baselines' (:mod:`baselines.sweepdir`,
-:mod:`baselines.studydir`); they build on :class:`RunDir`. Writes that must survive a crash are
+:mod:`baselines.studydir`); they build on :class:`RunDir`. The learning curve and the design
+distribution over training, and the files an exported study keeps of them, are the report's
+(:mod:`baselines.curves`). Writes that must survive a crash are
 atomic (write, then rename); a missing or damaged file raises :class:`RunDirError`, which names
 the file, says what is wrong and what to do.
 """
@@ -27,21 +30,13 @@ import json
 import os
 from typing import Any
 
-from codesign.distribution import mixture_marginals
 from codesign.record import RunResult
 
 CONFIG = "config.json"
 FINAL = "final.json"
 PROGRESS = "progress.csv"
-#: A run's learning curve, thinned, as an exported study keeps it (progress.csv is not kept).
-CURVE = "curve.csv"
-#: Rows of ``curve.csv`` at most: evenly spaced in training steps.
-CURVE_POINTS = 200
 EPISODES = "episodes.csv"
 DESIGN_HISTORY = "design_history.jsonl"
-#: A co-design run's design distribution over training, as an exported study keeps it
-#: (``design_history.jsonl`` is not kept): a row per record of the history.
-DESIGN_TREND = "design_trend.csv"
 HISTOGRAMS = "histograms.jsonl"
 CHECKPOINT = "checkpoint"
 MODEL = "model.zip"
@@ -295,100 +290,6 @@ class RunDir(Directory):
         """The learning curve's rows (a sweep's are its best trial's: see
         :class:`baselines.sweepdir.SweepDir`)."""
         return self.progress()
-
-    def curve(self) -> list[dict[str, float]]:
-        """The learning curve: ``timesteps``, ``return`` and ``length`` (SB3's mean return and
-        length of the last 100 training episodes, ``rollout/ep_rew_mean`` and ``ep_len_mean``)
-        at most :data:`CURVE_POINTS` rows evenly spaced in steps, and the last; read from
-        ``curve.csv`` where the progress logs are gone (an exported run)."""
-        rows = [r for r in self.training_progress() if r.get("rollout/ep_rew_mean")]
-        if not rows:
-            if not self.has(CURVE):
-                return []
-            with open(self.file(CURVE), newline="", encoding="utf-8") as f:
-                return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
-        steps = [float(r["time/total_timesteps"]) for r in rows]
-        keep, mark = [], 0.0
-        for i, step in enumerate(steps):
-            if step >= mark or i == len(steps) - 1:
-                keep.append(i)
-                mark = step + steps[-1] / CURVE_POINTS
-        return [
-            {
-                "timesteps": steps[i],
-                "return": float(rows[i]["rollout/ep_rew_mean"]),
-                "length": float(rows[i].get("rollout/ep_len_mean") or "nan"),
-            }
-            for i in keep
-        ]
-
-    def write_curve(self, path: str) -> bool:
-        """Write :meth:`curve` to ``path`` as CSV; False (nothing written) if there is none."""
-        rows = self.curve()
-        if not rows:
-            return False
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=["timesteps", "return", "length"])
-            writer.writeheader()
-            writer.writerows({k: repr(v) for k, v in r.items()} for r in rows)
-        return True
-
-    def design_trend(self) -> list[dict[str, Any]]:
-        """The design distribution over training, a row per record of ``design_history.jsonl``:
-        ``timesteps``, ``event`` (init, design, update, prune, finetune, ...), ``alive`` (the
-        number of alive components) and, for every design parameter ``NAME`` in physical units,
-        ``NAME_mean`` and ``NAME_std`` (the mixture's marginal over its alive components: see
-        :func:`~codesign.distribution.mixture_marginals`) and ``NAME_mode`` (the design the run
-        would fix now). Read from ``design_trend.csv`` where the history is gone (an exported
-        run); empty for a run with neither (not a co-design run).
-
-        Raises:
-            RunDirError: If the history is damaged, or the run has a history but no config.json
-                (which names the parameters).
-        """
-        if not self.has(DESIGN_HISTORY):
-            if not self.has(DESIGN_TREND):
-                return []
-            with open(self.file(DESIGN_TREND), newline="", encoding="utf-8") as f:
-                return [
-                    {k: v if k == "event" else float(v) for k, v in r.items()}
-                    for r in csv.DictReader(f)
-                ]
-        names = self.config()["design_space"]["names"]
-        rows: list[dict[str, Any]] = []
-        for record in self.records(DESIGN_HISTORY):
-            # A run of an older version, resumed from a checkpoint, recorded again what it had
-            # recorded after that checkpoint (now the callback drops those records when it
-            # resumes): from where the steps go back, the later records replace the earlier.
-            if rows and rows[-1]["timesteps"] > record["timesteps"]:
-                while rows and rows[-1]["timesteps"] >= record["timesteps"]:
-                    rows.pop()
-            mean, std = mixture_marginals(record["alive"], record["means"], record["stds"])
-            row: dict[str, Any] = {
-                "timesteps": float(record["timesteps"]),
-                "event": record["event"],
-                "alive": float(sum(record["alive"])),
-            }
-            for i, name in enumerate(names):
-                row[f"{name}_mean"] = float(mean[i])
-                row[f"{name}_std"] = float(std[i])
-                row[f"{name}_mode"] = float(record["mode"][i])
-            rows.append(row)
-        return rows
-
-    def write_design_trend(self, path: str) -> bool:
-        """Write :meth:`design_trend` to ``path`` as CSV; False (nothing written) if there is
-        none."""
-        rows = self.design_trend()
-        if not rows:
-            return False
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(
-                {k: v if isinstance(v, str) else repr(v) for k, v in r.items()} for r in rows
-            )
-        return True
 
     def progress(self) -> list[dict[str, str]]:
         """The rows of ``progress.csv``, with the parts written before resumes first."""

@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import os
 
+from baselines.executors import SerialExecutor
+from baselines.methods import SEARCH, get_method
 from baselines.study import run_study_run
 from baselines.studydir import run_name
+from baselines.sweep import run_baseline
 from codesign.record import RunResult
 from codesign.rundir import RunDir
+from tests.baselines.synthetic import quadratic_trial, reevaluation
 from tests.codesign.toy import ENV_ID as TOY_ID
 from tests.codesign.toy import SPACE
 
@@ -120,3 +124,27 @@ def constructed_run(task):
     )
     RunDir(task["out"]).write_final(record)
     return record.to_dict()
+
+
+def synthetic_sweep_run(task):
+    """A search's run of a study with synthetic trials (the method resolved by name, as a
+    worker does); other methods: :func:`constructed_run`."""
+    if get_method(task["method"], task.get("method_path")).kind != SEARCH:
+        return constructed_run(task)
+    return run_baseline(
+        task["method"], task["env_id"], int(task["timesteps"]), seed=task["seed"],
+        out=task["out"], design_timesteps=task["design_timesteps"],
+        total_timesteps=task["total_timesteps"], preset=task["preset"],
+        trial_fn=quadratic_trial, reevaluate_fn=reevaluation, space=SPACE,
+        executor=SerialExecutor(), n_envs=1, n_steps=16, batch_size=16,
+    ).to_dict()  # fmt: skip
+
+
+def control_run(task):
+    """:func:`constructed_run` whose ``final.json`` names the co-design method for a control
+    of seed 0, as the records of earlier versions did, and its own method for seed 1."""
+    record = dict(constructed_run({**task, "method": "codesign"}))
+    if task["seed"] != 0:
+        record["method"] = task["method"]
+    RunDir(task["out"]).write_final(record)
+    return record

@@ -40,3 +40,33 @@ def test_ray_executor_gives_the_records_of_the_local_one(tmp_path):
         with open(tmp_path / "ray" / "trials" / trial / "final.json") as f:
             b = json.load(f)
         assert a == b
+
+
+def test_a_ray_executor_whose_head_stops_answering_says_the_cluster_is_lost(monkeypatch):
+    import socket
+    import types
+
+    from baselines import executors
+
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        closed = f"127.0.0.1:{s.getsockname()[1]}"
+    assert not executors.head_reachable(closed, timeout=0.5) and executors.head_reachable(None)
+    waits = []
+    fake = types.SimpleNamespace(
+        wait=lambda refs, num_returns, timeout: waits.append(timeout) or ([], refs),
+        exceptions=types.SimpleNamespace(RayError=Exception),
+        cancel=lambda ref: pytest.fail("a lost cluster is not asked to cancel"),
+    )
+    executor = object.__new__(executors.RayExecutor)
+    executor._ray, executor._refs, executor._started = fake, {"ref": {"trial": "t000"}}, False
+    executor._lost_errors, executor.address, executor.lost = (ConnectionError,), closed, False
+    with pytest.raises(executors.ClusterLostError, match=rf"its head at {closed}\) stopped"):
+        executor.next_done()
+    assert len(waits) == executors.RAY_LOST_CHECKS and executor.lost
+    executor.stop()  # nothing to cancel on a lost cluster
+    # Ray's own errors that mean a lost cluster say the same.
+    fake.wait = lambda *a, **k: (_ for _ in ()).throw(ConnectionError("client gone"))
+    executor._refs = {"ref": {}}
+    with pytest.raises(executors.ClusterLostError, match="ConnectionError: client gone"):
+        executor.next_done()

@@ -11,8 +11,9 @@ from scipy import stats as scipy_stats
 
 from baselines import cli, stats
 from baselines.executors import SerialExecutor
-from baselines.report import export, load_results, statistics, write_report
+from baselines.report import load_results, statistics, write_report
 from baselines.study import run_study
+from baselines.studyexport import export
 from codesign.presets import get_preset, resolve_settings
 from codesign.rundir import RunDirError
 from tests.baselines import study_fns
@@ -285,7 +286,8 @@ def test_pre_registered_hypotheses_are_the_only_comparisons_holm_corrected_per_e
 
 
 def test_the_report_draws_the_design_trends_and_the_export_keeps_them(tmp_path):
-    from codesign.rundir import DESIGN_HISTORY, DESIGN_TREND, RunDir
+    from baselines.curves import DESIGN_TREND, design_trend
+    from codesign.rundir import DESIGN_HISTORY, RunDir
     from tests.codesign.toy import SPACE
 
     out = constructed_study(tmp_path)
@@ -316,10 +318,8 @@ def test_the_report_draws_the_design_trends_and_the_export_keeps_them(tmp_path):
     )
     kept = RunDir(str(dest / study_fns.name("codesign", 3)))
     assert not kept.has(DESIGN_HISTORY)
-    assert (
-        kept.design_trend()
-        == RunDir(os.path.join(out, study_fns.name("codesign", 3))).design_trend()
-    )
+    source = RunDir(os.path.join(out, study_fns.name("codesign", 3)))
+    assert design_trend(kept) == design_trend(source)
     # The exported study draws them again, from design_trend.csv alone.
     os.remove(dest / "design_trends.png")
     assert "](design_trends.png)" in open(write_report(str(dest)).path).read()

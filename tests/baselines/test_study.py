@@ -9,7 +9,8 @@ import sys
 import pytest
 
 from baselines import cli
-from baselines.executors import LocalExecutor, SerialExecutor
+from baselines.curves import curve
+from baselines.executors import ClusterLostError, LocalExecutor, SerialExecutor
 from baselines.report import write_report
 from baselines.study import run_study
 from codesign.config import code_revision
@@ -28,7 +29,7 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
     executor = LocalExecutor(1)
     try:
         with pytest.raises(KeyboardInterrupt):
-            run_study(spec, str(out), executor, study_fns.instrumented_run, events.append)
+            run_study(spec, str(out), executor, study_fns.instrumented_run, progress=events.append)
     finally:
         executor.close()
     state = json.loads((out / "study.json").read_text())["runs"]
@@ -86,9 +87,9 @@ def test_a_study_runs_survives_a_kill_and_a_failure_resumes_and_reports(tmp_path
     assert os.path.join(name("random", 0), "sweep.json") in kept
     assert os.path.join(name("codesign", 1), "failed.json") in kept
     # Each run's learning curve is kept thinned (curve.csv), so its figure can be drawn again.
-    curve = RunDir(tmp_path / "kept" / name("codesign", 0)).curve()
-    assert os.path.join(name("codesign", 0), "curve.csv") in kept and 2 <= len(curve) <= 201
-    assert curve == RunDir(out / name("codesign", 0)).curve()
+    kept_curve = curve(RunDir(tmp_path / "kept" / name("codesign", 0)))
+    assert os.path.join(name("codesign", 0), "curve.csv") in kept and 2 <= len(kept_curve) <= 201
+    assert kept_curve == curve(RunDir(out / name("codesign", 0)))
     assert not any("checkpoint" in f or "progress" in f or "events" in f for f in kept)
     # Exported records name no path of the machine: the retrain's source is relative to the study.
     for f in kept:
@@ -231,7 +232,7 @@ def test_a_study_continues_from_its_export_on_a_machine_without_its_run_director
         shutil.copyfile(first / f, second / f)
     with pytest.raises(RunDirError, match="holds an unfinished run that .* has finished"):
         again(spec, str(kept))
-    assert sorted(os.listdir(second)) == [name("codesign", 0), "spec.toml", "study.json"]
+    assert sorted(os.listdir(second)) == sorted([name("codesign", 0), "spec.toml", "study.json"])
     assert os.listdir(second / name("codesign", 0)) == []
     shutil.rmtree(second)
 
@@ -256,3 +257,41 @@ def test_a_study_continues_from_its_export_on_a_machine_without_its_run_director
     assert marks(tmp_path)[name("retrain", 0)] == 2 and marks(tmp_path)[name("codesign", 0)] == 1
     args = cli._parser().parse_args(["study", "run", spec, "--out", "x", "--restore", str(kept)])
     assert args.restore == str(kept)
+
+
+class _LostCluster(SerialExecutor):
+    """An executor whose cluster goes away after ``runs`` runs, as a Ray cluster whose head
+    stopped does (:class:`~baselines.executors.ClusterLostError`)."""
+
+    def __init__(self, runs):
+        super().__init__()
+        self.runs = runs
+
+    def next_done(self):
+        if self.runs == 0:
+            raise ClusterLostError("the Ray cluster (its head at 10.0.0.9:6379) stopped answering")
+        self.runs -= 1
+        return super().next_done()
+
+
+def test_a_study_whose_cluster_goes_away_keeps_its_runs_and_says_how_to_continue(
+    tmp_path, monkeypatch, capsys
+):
+    spec, out = write(tmp_path / "spec.toml", TINY), str(tmp_path / "study")
+    kept = r"1 finished run\(s\) are kept in .*the same command"
+    with pytest.raises(ClusterLostError, match=kept):
+        run_study(spec, out, _LostCluster(1), study_fns.constructed_run)
+    state = json.load(open(os.path.join(out, "study.json")))
+    assert sorted(s["status"] for s in state["runs"].values()) == ["done"] + ["pending"] * 6
+    # The command says so in one line, with the command that continues, and no traceback.
+    monkeypatch.setattr(cli, "make_executor", lambda *args: _LostCluster(0))
+    assert cli.main(["study", "run", spec, "--out", out]) == 3
+    err = capsys.readouterr().err
+    line = err.strip().splitlines()[-1]  # after the progress bar's
+    assert "Traceback" not in err and line.startswith("baselines study run: error: the Ray")
+    assert "head at 10.0.0.9:6379) stopped answering" in line
+    command = f"baselines study run {spec} --out {out}"
+    assert line.endswith(f"the same command continues the study: {command}")
+    # and it does.
+    state = run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
+    assert sorted(s["status"] for s in state["runs"].values()) == ["done"] * 7

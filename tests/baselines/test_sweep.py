@@ -46,7 +46,10 @@ def synthetic(method, out, trial_fn=quadratic_trial, **kwargs):
 
 @pytest.mark.heavy
 def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
-    final = synthetic("bayesopt", tmp_path / "bo", design_timesteps=50, n_initial_points=5)
+    final = synthetic(
+        "bayesopt", tmp_path / "bo", design_timesteps=50, n_initial_points=5,
+        executor=SerialExecutor(),
+    )  # fmt: skip
     assert final["trials"] == 20
     best_u = SPACE.normalize(np.array([final["design"][n] for n in SPACE.names]))
     assert np.linalg.norm(best_u - U_BEST) < 0.15
@@ -56,13 +59,19 @@ def test_bayesopt_finds_the_optimum_of_a_synthetic_objective(tmp_path):
     assert len(state["x"]) == 20 and min(state["y"]) == -final["selection_return_mean"]
     assert final["return_mean"] == final["selection_return_mean"] - REEVALUATION_GAP
     # and better than random sampling with the same number of evaluations
-    rnd = synthetic("random", tmp_path / "rnd", design_timesteps=50, total_timesteps=1000)
+    rnd = synthetic(
+        "random", tmp_path / "rnd", design_timesteps=50, total_timesteps=1000,
+        executor=SerialExecutor(),
+    )  # fmt: skip
     assert final["return_mean"] > rnd["return_mean"]
 
 
 @pytest.mark.heavy
 def test_batched_asks_with_several_workers(tmp_path):
-    final = synthetic("bayesopt", tmp_path / "bo", design_timesteps=100, workers=3)
+    # In this process: the batches are the optimizer's, whatever runs their trials.
+    final = synthetic(
+        "bayesopt", tmp_path / "bo", design_timesteps=100, workers=3, executor=SerialExecutor()
+    )
     assert final["trials"] == 10 and final["failed_trials"] == 0
 
 
