@@ -197,7 +197,7 @@ def test_pending_episodes_survive_a_checkpoint_and_a_resume(tmp_path):
     assert cd.learner.episodes_used + cd.learner.episodes_dropped == expected
 
 
-@pytest.mark.heavy
+@pytest.mark.slow  # a minute: a measurement of the default preset more than a guard
 def test_the_toy_optimum_is_reached_at_the_default_preset_in_100k_steps():
     # Only the budget and the sizes of the toy env change: the step-size rule, the batch size,
     # the schedule and the budget-scaled pruning are the default preset's.

@@ -132,9 +132,15 @@ def _distances(env_id, n=8, steps=50, seed=0):
     return np.maximum.accumulate(warp), np.maximum.accumulate(float32)
 
 
+#: The ids of the heavy agreement tests: every robot, and the incline once (an incline changes
+#: the floor's tilt and gravity's direction, not what the engine computes). The slow
+#: long-horizon test below runs every id (``pytest -m slow``).
+AGREEMENT_IDS = ("MorphHopper-v1", "MorphWalker-v1", "MorphAnt-v1", "MorphHopper-Incline-v1")
+
+
 @needs_warp
 @pytest.mark.heavy
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", AGREEMENT_IDS)
 def test_every_body_of_a_batch_follows_mujoco_to_float32_precision(env_id):
     warp, float32 = _distances(env_id)
     # One env step from the same state: float32's precision (a few hundred ulps of the state).
@@ -166,7 +172,7 @@ def _policy_returns(env_id, engine, n, steps, seed=0):
 
 @needs_warp
 @pytest.mark.heavy
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", AGREEMENT_IDS)
 def test_episode_returns_of_a_fixed_policy_are_those_of_mujoco(env_id):
     # 64 envs: Warp's CPU device costs about as much per call for 64 worlds as for 8. The v1
     # Ant's episodes end later: 80 steps give 40-43 ends on the mujoco engine.
