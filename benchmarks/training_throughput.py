@@ -21,6 +21,7 @@ Usage::
     python benchmarks/training_throughput.py [--parts ratio profile]
         [--envs MorphHopper-v0 MorphWalker-v0 MorphAnt-v0] [--trainers codesign fixed]
         [--timesteps 100000] [--rounds 3] [--baseline 49db269] [--seed 0] [--preset fast]
+        [--algo ppo_compiled]
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHILD = """
 import json, sys, tempfile, time
 env_id, trainer, timesteps, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-preset = {"preset": sys.argv[5]} if len(sys.argv) > 5 else {}  # else the tree's default
+preset = {"preset": sys.argv[5]} if len(sys.argv) > 5 and sys.argv[5] else {}  # else the default
+preset.update(json.loads(sys.argv[6]) if len(sys.argv) > 6 else {})  # more settings (--algo)
 out = tempfile.mkdtemp() + "/run"
 if trainer == "codesign":
     import codesign
@@ -78,13 +80,13 @@ def checkout(commit: str) -> str:
 
 def launch(
     tree: str, cpu: int | None, env_id: str, trainer: str, timesteps: int, seed: int,
-    preset: str | None = None,
+    preset: str | None = None, settings: dict | None = None,
 ):  # fmt: skip
     """Start one run in a child process that imports the packages of ``tree`` (at ``preset``,
-    or the tree's default preset)."""
+    or the tree's default preset, with ``settings`` on top)."""
     env = {**os.environ, "PYTHONPATH": tree, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     args = [sys.executable, "-c", CHILD, env_id, trainer, str(timesteps), str(seed)]
-    args += [preset] if preset else []
+    args += [preset or "", json.dumps(settings or {})]
     pin = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
     return subprocess.Popen(
         args, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -108,6 +110,7 @@ def ratio_part(args: argparse.Namespace) -> None:
     cpus = sorted(os.sched_getaffinity(0))
     pair = cpus[:2] if len(cpus) >= 2 else [None, None]
     preset = args.preset or "its default preset"
+    preset += f" with algo {args.algo}" if args.algo else ""
     print(
         f"whole runs, {args.timesteps:,} training steps, seed {args.seed}: this tree at {preset} "
         f"against {args.baseline} at its default preset, side by side, one core each, "
@@ -123,7 +126,16 @@ def ratio_part(args: argparse.Namespace) -> None:
                 cores = pair if r % 2 == 0 else pair[::-1]
                 procs = [
                     launch(old_tree, cores[0], env_id, trainer, args.timesteps, args.seed),
-                    launch(ROOT, cores[1], env_id, trainer, args.timesteps, args.seed, args.preset),
+                    launch(
+                        ROOT,
+                        cores[1],
+                        env_id,
+                        trainer,
+                        args.timesteps,
+                        args.seed,
+                        args.preset,
+                        {"algo": args.algo} if args.algo else None,
+                    ),
                 ]
                 a, b = result_of(procs[0], old_tree), result_of(procs[1], ROOT)
                 old.append(a["rate"])
@@ -142,7 +154,7 @@ PARTS = {
     "physics": [("batched_physics.py", "step"), ("threaded_physics.py", "step")],
     "vector env step": [("base_vec_env.py", "step")],
     "policy forward in rollouts": [("policies.py", "forward")],
-    "learner update": [("ppo.py", "train")],
+    "learner update": [("ppo.py", "train"), ("compiled_ppo.py", "train")],
     "callbacks in rollouts": [("callbacks.py", "on_step"), ("callbacks.py", "on_rollout_end")],
     "evaluation": [("evaluation.py", "run")],
     "logging": [("logger.py", "dump")],
@@ -192,6 +204,7 @@ def profile_part(args: argparse.Namespace) -> None:
         start = time.perf_counter()
         profiler.enable()
         preset = {"preset": args.preset} if args.preset else {}
+        preset.update({"algo": args.algo} if args.algo else {})
         codesign.train(env_id, args.timesteps, seed=args.seed, out=out, **preset)
         profiler.disable()
         wall = time.perf_counter() - start
@@ -239,6 +252,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--preset", default=None, help="this tree's preset (default: its default preset)"
+    )
+    parser.add_argument(
+        "--algo", default=None, help="this tree's learner (default: its preset's): ppo_compiled"
     )
     args = parser.parse_args()
     if "ratio" in args.parts:

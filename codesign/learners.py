@@ -1,10 +1,11 @@
 """The learners co-design and the baselines can train with: SB3 and sb3-contrib algorithms.
 
-:data:`LEARNERS` (chosen by a preset's ``algo``): ``ppo`` (default), ``a2c``, ``trpo`` and
-``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq`` off-policy, and the same
-off-policy algorithms in JAX from SBX (``sbx_sac``, ``sbx_tqc``, ``sbx_crossq``: the optional
-extra ``pip install "gym-morph[sbx]"``; SBX subclasses SB3's base classes, so the callbacks,
-vector envs, checkpoints and evaluation are the same). PPO's
+:data:`LEARNERS` (chosen by a preset's ``algo``): ``ppo`` (default), ``ppo_compiled`` (SB3's
+PPO with its update compiled by JAX, :mod:`codesign.compiled_ppo`; the ``sbx`` extra), ``a2c``,
+``trpo`` and ``recurrent_ppo`` on-policy; ``sac``, ``td3``, ``tqc`` and ``crossq``
+off-policy, and the same off-policy algorithms in JAX from SBX (``sbx_sac``, ``sbx_tqc``,
+``sbx_crossq``: the optional extra ``pip install "gym-morph[sbx]"``; SBX subclasses SB3's base
+classes, so the callbacks, vector envs, checkpoints and evaluation are the same). PPO's
 hyperparameters are a preset's own fields (:data:`PPO_FIELDS` of :mod:`codesign.presets`); every
 other learner starts from RL Baselines3 Zoo's MuJoCo settings, as :class:`Learner` ``settings``
 say (file and entry in ``source``), and a preset's ``algo_kwargs`` changes any of them. What
@@ -40,6 +41,8 @@ class Learner:
         source: Where ``settings`` come from.
         extra: The optional extra of gym-morph that installs ``package`` (None: installed
             with gym-morph).
+        ppo_fields: Whether its hyperparameters are the preset's PPO fields
+            (:data:`PPO_FIELDS`), as PPO's are, rather than ``settings``.
     """
 
     name: str
@@ -50,6 +53,7 @@ class Learner:
     settings: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
     extra: str | None = None
+    ppo_fields: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "settings", freeze(self.settings))
@@ -82,8 +86,15 @@ LEARNERS: dict[str, Learner] = {
     learner.name: learner
     for learner in (
         Learner(
-            "ppo", "stable_baselines3", "PPO", on_policy=True,
+            "ppo", "stable_baselines3", "PPO", on_policy=True, ppo_fields=True,
             source="the preset's fields (PPO_FIELDS); docs/method.md says how they were chosen",
+        ),
+        # SB3's PPO with its update (every epoch and minibatch) as one JAX program: the same
+        # math to float32's rounding (tests/codesign/test_compiled_ppo.py).
+        Learner(
+            "ppo_compiled", "codesign.compiled_ppo", "CompiledPPO", on_policy=True,
+            ppo_fields=True, extra="sbx",
+            source="as ppo: the preset's fields (PPO_FIELDS)",
         ),
         Learner(
             "a2c", "stable_baselines3", "A2C", on_policy=True,
@@ -181,8 +192,9 @@ OFF_POLICY_SETTINGS: dict[str, Any] = {"train_freq": 1, "gradient_steps": -1}
 #: Activation functions by the name JSON and TOML can give.
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
 
-#: The :class:`Preset` fields that are PPO's hyperparameters: with any other ``algo`` they do
-#: not apply (that learner's go in ``algo_kwargs``), and setting one is refused.
+#: The :class:`Preset` fields that are PPO's hyperparameters (``ppo``'s and ``ppo_compiled``'s):
+#: with any other ``algo`` they do not apply (that learner's go in ``algo_kwargs``), and setting
+#: one is refused.
 PPO_FIELDS = (
     "n_steps", "batch_size", "n_epochs", "learning_rate", "lr_decay", "clip_range",
     "clip_decay", "clip_range_vf", "ent_coef", "vf_coef", "gamma", "gae_lambda",

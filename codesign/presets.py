@@ -341,7 +341,7 @@ class Preset:
                 f"design_per_rollout (the reference's one design per env per rollout) needs an "
                 f"on-policy learner; {self.algo} is off-policy: use design_batch instead"
             )
-        if self.algo == "ppo" and self.batch_size > self.rollout_size:
+        if self.learner.ppo_fields and self.batch_size > self.rollout_size:
             raise ValueError(
                 f"batch_size={self.batch_size} is larger than a rollout "
                 f"(n_envs x n_steps = {self.rollout_size})"
@@ -427,7 +427,7 @@ class Preset:
     def _learner_settings(self) -> dict[str, Any]:
         # The learner's settings with algo_kwargs on top (policy_kwargs merged key by key).
         learner = get_learner(self.algo)
-        if learner.name == "ppo":
+        if learner.ppo_fields:
             base = self.ppo_kwargs()
         else:
             base = {**(OFF_POLICY_SETTINGS if not learner.on_policy else {}), **learner.settings}
@@ -610,7 +610,7 @@ def resolve_settings(
         base = Preset.from_dict(preset)
     given = {k: v for k, v in overrides.items() if v is not None}
     settings = base.replace(**given)
-    if settings.algo != "ppo":
+    if not settings.learner.ppo_fields:
         ppo_only = sorted(
             k for k in given if k in PPO_FIELDS and getattr(settings, k) != getattr(base, k)
         )

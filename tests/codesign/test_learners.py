@@ -24,6 +24,7 @@ from tests.codesign.toy import ENV_ID, SPACE, TOY, U_BEST, Interrupt
 OFF_POLICY = {"learning_starts": 256, "batch_size": 32, "train_freq": 4, "gradient_steps": 1}
 TINY = {
     "ppo": {},
+    "ppo_compiled": {},
     "a2c": {"n_steps": 16},
     "trpo": {"n_steps": 64, "batch_size": 64, "n_critic_updates": 2, "cg_max_steps": 5},
     "recurrent_ppo": {
@@ -61,7 +62,8 @@ CODESIGN = {k: v for k, v in TOY.items() if k not in ("n_steps", "batch_size", "
 
 
 def settings(algo, **more):
-    ppo = {k: TOY[k] for k in ("n_steps", "batch_size", "n_epochs")} if algo == "ppo" else {}
+    takes_ppo_fields = LEARNERS[algo].ppo_fields
+    ppo = {k: TOY[k] for k in ("n_steps", "batch_size", "n_epochs")} if takes_ppo_fields else {}
     return {**CODESIGN, **ppo, "algo": algo, "algo_kwargs": TINY[algo], **more}
 
 
