@@ -154,7 +154,7 @@ PARTS = {
     "physics": [("batched_physics.py", "step"), ("threaded_physics.py", "step")],
     "vector env step": [("base_vec_env.py", "step")],
     "policy forward in rollouts": [("policies.py", "forward")],
-    "learner update": [("ppo.py", "train"), ("compiled_ppo.py", "train")],
+    "learner update": [("ppo/ppo.py", "train"), ("codesign/compiled_ppo.py", "train")],
     "callbacks in rollouts": [("callbacks.py", "on_step"), ("callbacks.py", "on_rollout_end")],
     "evaluation": [("evaluation.py", "run")],
     "logging": [("logger.py", "dump")],
