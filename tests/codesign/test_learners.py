@@ -57,6 +57,10 @@ ALGOS = [
 #: On the Morph Hopper through the CLI, one SBX learner stands for the three (they share SBX's
 #: base class; each costs 30-60 s of JIT compilation on a CPU).
 CLI_ALGOS = [p for p in ALGOS if LEARNERS[p.values[0]].extra is None or p.values[0] == "sbx_tqc"]
+#: Through a checkpoint and a resume: every learner, and of SBX's three (which share SBX's base
+#: class, and cost 20-40 s of JIT compilation each here) sbx_sac; sbx_tqc runs through the CLI
+#: on the Morph Hopper below.
+RESUME_ALGOS = [p for p in ALGOS if p.values[0] not in ("sbx_tqc", "sbx_crossq")]
 #: The toy settings without PPO's own fields (the other learners take theirs from algo_kwargs).
 CODESIGN = {k: v for k, v in TOY.items() if k not in ("n_steps", "batch_size", "n_epochs")}
 
@@ -68,7 +72,7 @@ def settings(algo, **more):
 
 
 @pytest.mark.heavy
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", RESUME_ALGOS)
 def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(algo, tmp_path):
     out = str(tmp_path / "run")
     total = 8192
