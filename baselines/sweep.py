@@ -125,7 +125,7 @@ def reevaluate_trial(spec: dict[str, Any]) -> dict[str, Any]:
     env_kwargs = spec.get("env_kwargs") or {}
     design = check_design_env(record.env_id, env_kwargs).validate(record.design)
     scores = final_scores(
-        model, record.env_id, design, settings, EVAL_ENVS, int(spec["seed"]),
+        model, record.env_id, design, settings, n_envs=EVAL_ENVS, seed=int(spec["seed"]),
         normalizer=normalizer, env_kwargs=env_kwargs,
     )  # fmt: skip
     return {**scores, "eval_episodes": settings.eval_episodes}

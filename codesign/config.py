@@ -60,6 +60,7 @@ def code_revision() -> dict[str, Any] | None:
 
 def make_config(
     env_id: str,
+    *,
     method: str,
     seed: int,
     total_timesteps: int,

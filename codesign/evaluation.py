@@ -322,6 +322,7 @@ def final_scores(
     env_id: str,
     design: NDArray[np.float64],
     settings: Any,
+    *,
     n_envs: int = EVAL_ENVS,
     seed: int = 0,
     normalizer: Any = None,
@@ -338,7 +339,9 @@ def final_scores(
     ``env_kwargs`` the run's env keywords.
     """
     common = {"n_envs": n_envs, "normalizer": normalizer, "env_kwargs": env_kwargs}
-    scores = _protocol_scores(model, env_id, design, settings, seed, FINAL_SEEDS, **common)
+    scores = _protocol_scores(
+        model, env_id, design, settings, seed=seed, seeds=FINAL_SEEDS, **common
+    )
     if settings.stochastic_eval_episodes:
         # Its own seed stream: the protocol's episodes stay those of a run without it.
         sampled, sampled_lengths = evaluate_design(
@@ -356,6 +359,7 @@ def selection_scores(
     env_id: str,
     design: NDArray[np.float64],
     settings: Any,
+    *,
     n_envs: int = EVAL_ENVS,
     seed: int = 0,
     normalizer: Any = None,
@@ -371,7 +375,7 @@ def selection_scores(
     :func:`final_scores`.
     """
     return _protocol_scores(
-        model, env_id, design, settings, seed, SELECTION_SEEDS, n_envs=n_envs,
+        model, env_id, design, settings, seed=seed, seeds=SELECTION_SEEDS, n_envs=n_envs,
         normalizer=normalizer, env_kwargs=env_kwargs,
     )  # fmt: skip
 
@@ -381,6 +385,7 @@ def _protocol_scores(
     env_id: str,
     design: NDArray[np.float64],
     settings: Any,
+    *,
     seed: int,
     seeds: range,
     **common: Any,
@@ -461,6 +466,6 @@ def protocol_scores(
     score = final_scores if evaluation == "final" else selection_scores
     offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
     return score(
-        model, env_id, design, settings, eval_envs, seed + offset, normalizer=normalizer,
-        env_kwargs=env_kwargs,
+        model, env_id, design, settings, n_envs=eval_envs, seed=seed + offset,
+        normalizer=normalizer, env_kwargs=env_kwargs,
     )  # fmt: skip

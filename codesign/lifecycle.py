@@ -376,8 +376,9 @@ def _build(setup: Setup, command: list[str] | None, designer: Any, logs: tuple[s
                 run.keep_progress()
             else:
                 config = make_config(
-                    setup.env_id, setup.method, setup.seed, setup.total_timesteps, s,
-                    setup.space, command, env_kwargs=setup.env_kwargs, vec=setup.vec,
+                    setup.env_id, method=setup.method, seed=setup.seed,
+                    total_timesteps=setup.total_timesteps, settings=s, space=setup.space,
+                    command=command, env_kwargs=setup.env_kwargs, vec=setup.vec,
                     checkpoint_every=setup.checkpoint_every, eval_envs=setup.eval_envs,
                     **setup.config_fields(),
                 )  # fmt: skip
@@ -495,11 +496,11 @@ def _finish(model: BaseAlgorithm, designer: Any, setup: Setup, start: float) -> 
     )  # fmt: skip
     result = make_result(
         setup.env_id,
-        setup.method,
-        setup.seed,
-        setup.space.as_dict(design),
-        scores,
-        setup.settings.eval_episodes,
+        method=setup.method,
+        seed=setup.seed,
+        design=setup.space.as_dict(design),
+        scores=scores,
+        eval_episodes=setup.settings.eval_episodes,
         timesteps_train=int(model.num_timesteps),
         timesteps_eval_before=int(designer.eval_timesteps),
         wall_time_s=time.perf_counter() - start,

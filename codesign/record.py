@@ -87,6 +87,7 @@ FINAL_KEYS = RunResult.keys()
 
 def make_result(
     env_id: str,
+    *,
     method: str,
     seed: int,
     design: dict[str, float],

@@ -123,9 +123,10 @@ def rewrite_final(run_dir: str) -> RunResult:
     )  # fmt: skip
     wall = float(state.get("wall_time_s", config.get("wall_time_before_s", 0.0)))
     result = make_result(
-        env_id, method, seed, space.as_dict(design), scores, settings.eval_episodes,
-        timesteps_train=int(state["num_timesteps"]), timesteps_eval_before=eval_before,
-        wall_time_s=wall + time.perf_counter() - start, extra=extra, run_dir=run.path,
+        env_id, method=method, seed=seed, design=space.as_dict(design), scores=scores,
+        eval_episodes=settings.eval_episodes, timesteps_train=int(state["num_timesteps"]),
+        timesteps_eval_before=eval_before, wall_time_s=wall + time.perf_counter() - start,
+        extra=extra, run_dir=run.path,
     )  # fmt: skip
     if run.is_finished:
         os.replace(run.file(FINAL), run.file(FINAL) + ".damaged")
