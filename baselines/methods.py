@@ -27,7 +27,9 @@ The kinds:
 - ``fixed`` (:data:`FIXED`): the learner on one body, the default (``default``) or a given one
   (``fixed``, ``baselines default --design``), a sweep of one trial;
 - ``search`` (:data:`SEARCH`): a sweep of trials on the designs its search asks for, the best
-  re-evaluated on fresh episodes (``random``, ``bayesopt``).
+  re-evaluated on fresh episodes (``random``, ``bayesopt``);
+- ``runner`` (:data:`RUNNER`): a method that makes its runs itself, through its record's
+  ``runner`` (``ranking``, :mod:`codesign.ranking`), with its spec table's ``options``.
 
 A worker process (a local one, or a Ray task) resolves a study run's method by its name. A
 method registered at run time, which the worker has not registered, is found through its
@@ -40,6 +42,7 @@ import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 from baselines.bayesopt import BayesOpt
 from baselines.random_search import RandomSearch
@@ -54,14 +57,17 @@ RETRAIN = "retrain"
 FIXED = "fixed"
 #: A sweep of trials on the designs a search asks for; the best re-evaluated.
 SEARCH = "search"
+#: A method that makes its runs itself (its record's ``runner``).
+RUNNER = "runner"
 #: The kinds of method, each a way of building and running a method's runs.
-KINDS = (CODESIGN, RETRAIN, FIXED, SEARCH)
+KINDS = (CODESIGN, RETRAIN, FIXED, SEARCH, RUNNER)
 #: The keys of a method's spec table (``[methods.NAME]``), by kind.
 KIND_KEYS = {
     CODESIGN: ("seeds", "overrides"),
     RETRAIN: ("seeds", "overrides", "source"),
     FIXED: ("seeds", "overrides"),
     SEARCH: ("seeds", "overrides", "budget", "trial_fraction"),
+    RUNNER: ("seeds", "overrides", "options"),
 }
 #: The colour of a method that names none.
 OTHER_COLOR = "C7"
@@ -95,6 +101,12 @@ class Method:
         compared_with_all: Whether the report compares it with every other method of a study.
         compared_with: The methods the report also compares it with.
         note: A paragraph for the report's reading of the numbers when a study runs it.
+        runner: (a runner) ``"module:attr"`` of the function that makes one of its runs:
+            ``runner(env_id, timesteps, *, seed, out, preset, options, command, env_kwargs,
+            **overrides) -> RunResult``, continuing the run in ``out`` if there is one.
+        check_options: (a runner) ``"module:attr"`` of the function that checks its spec
+            table's ``options`` before any run: ``check(options, *, timesteps, settings,
+            envs) -> options`` (``envs``: ``{env_id: env_kwargs}``), raising ValueError.
         keys: The keys of its spec table (default: its kind's, :data:`KIND_KEYS`).
         path: ``"module:attr"`` of this record, for a method registered at run time: a worker
             that does not know the method imports it from there. None for the built-ins.
@@ -118,6 +130,8 @@ class Method:
     compared_with_all: bool = False
     compared_with: tuple[str, ...] = ()
     note: str = ""
+    runner: str | None = None
+    check_options: str | None = None
     keys: tuple[str, ...] = field(default=())
     path: str | None = None
 
@@ -130,12 +144,19 @@ class Method:
             CODESIGN: ("design_learning",),
             SEARCH: ("search", "budget_factor"),
             RETRAIN: ("source",),
+            RUNNER: ("runner",),
         }.get(self.kind, ())
         missing = [f for f in needs if getattr(self, f) is None]
         if missing:
             raise ValueError(
                 f"method {self.name!r} of kind {self.kind!r} needs {', '.join(missing)}"
             )
+
+
+def load_path(path: str) -> Any:
+    """The object ``"module:attr"`` names (imported now)."""
+    module, _, attr = path.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 _REGISTRY: dict[str, Method] = {}
@@ -282,6 +303,13 @@ def _builtins() -> list[Method]:
             name="frozen", kind=CODESIGN, design_learning="frozen", color="C6",
             description="co-design without design updates or pruning: the initial mixture, "
             "then its mode",
+        ),
+        Method(
+            name="ranking", kind=RUNNER, color="C8", runner="codesign.ranking:study_run",
+            check_options="codesign.ranking:check_options",
+            description="the ranking learner: a shared policy, then successive halving of "
+            "bodies each fine-tuned alone; every step in T",
+            shows_designs=True, compared_with=("default", "codesign"),
         ),
         Method(
             name="default", kind=FIXED, color="C1", design_variant="fixed",

@@ -60,9 +60,11 @@ from baselines.methods import (
     CODESIGN,
     FIXED,
     RETRAIN,
+    RUNNER,
     SEARCH,
     Method,
     design_learner_method,
+    load_path,
     method_key,
     method_names,
 )
@@ -260,8 +262,9 @@ def parse_spec(text: str, source: str = "spec.toml") -> StudySpec:
     checked: dict[str, dict[str, Any]] = {}
     for name, table in methods.items():
         checked[name] = _check_method(
-            check, name, table, preset=preset, overrides=overrides, timesteps=timesteps
-        )
+            check, name, table, preset=preset, overrides=overrides, timesteps=timesteps,
+            envs={env: env_kwargs.get(env, {}) for env in envs},
+        )  # fmt: skip
     for name in checked:
         if REGISTRY[name].kind == RETRAIN:
             _check_retrain(check, name, checked)
@@ -397,8 +400,9 @@ def _field_value(key: str, value: Any) -> tuple[Any, str | None]:
 
 
 def _check_method(
-    check: _Checker, name: str, table: Any, *, preset: str, overrides: dict, timesteps: int
-) -> dict[str, Any]:
+    check: _Checker, name: str, table: Any, *, preset: str, overrides: dict, timesteps: int,
+    envs: dict[str, dict[str, Any]],
+) -> dict[str, Any]:  # fmt: skip
     path = ("methods", name)
     design_learner_method(name)  # a plugin's design learner is a method once it is named
     study = method_names(study=True)
@@ -452,6 +456,19 @@ def _check_method(
             )
     elif method.kind == SEARCH:
         out.update(_check_search(check, method, table, timesteps=timesteps, settings=settings))
+    elif method.kind == RUNNER:
+        options = table.get("options", {})
+        if not isinstance(options, dict):
+            raise check.fail(
+                path + ("options",), f"methods.{name}.options must be a table of its settings"
+            )
+        try:
+            checker = load_path(method.check_options) if method.check_options else None
+            if checker is not None:
+                options = checker(options, timesteps=timesteps, settings=settings, envs=envs)
+        except ValueError as err:
+            raise check.fail(path + ("options",), f"methods.{name}.options: {err}") from None
+        out["options"] = dict(options)
     if method.kind == RETRAIN:
         out["source"] = table.get("source", method.source)
     return out

@@ -22,7 +22,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from baselines.executors import ClusterLostError, LocalExecutor, SerialExecutor, TrialFn
-from baselines.methods import CODESIGN, FIXED, RETRAIN, SEARCH, Method, get_method, method_key
+from baselines.methods import (
+    CODESIGN,
+    FIXED,
+    RETRAIN,
+    RUNNER,
+    SEARCH,
+    Method,
+    get_method,
+    load_path,
+    method_key,
+)
 from baselines.spec import SpecError, StudySpec, load_spec
 from baselines.studydir import STUDY, STUDY_SPEC, StudyDir, run_name
 from baselines.sweep import run_baseline
@@ -99,6 +109,8 @@ def plan(spec: StudySpec, out: str, command: list[str] | None = None) -> list[Pl
                 if record.kind == RETRAIN:
                     source = run_name(env, m["source"], seed)
                     task["source"] = os.path.join(out, source)
+                if record.kind == RUNNER:
+                    task["options"] = dict(m.get("options", {}))
                 runs.append(PlannedRun(name, env, method, seed, steps, source, task))
     order = lambda r: method_key(r.method)[0]  # noqa: E731 - the report's order of methods
     if spec.order == "seed":  # whole seeds first; within one, as below
@@ -161,12 +173,24 @@ def _run_sweep(method: Method, task: dict[str, Any], run: RunDir, common: dict) 
     )  # fmt: skip
 
 
+def _run_runner(method: Method, task: dict[str, Any], run: RunDir, common: dict) -> Any:
+    """A run of a method that makes its runs itself (its record's ``runner``), continuing the
+    one in the task's directory."""
+    runner = load_path(method.runner)
+    return runner(
+        task["env_id"], int(task["timesteps"]), seed=task["seed"], out=run.path,
+        preset=task["preset"], options=task.get("options", {}),
+        command=task.get("command") or None, **common,
+    )  # fmt: skip
+
+
 #: How a study makes a run of each kind of method (:data:`baselines.methods.KINDS`).
 _RUNS: dict[str, Callable[[Method, dict[str, Any], RunDir, dict], Any]] = {
     CODESIGN: _run_codesign,
     RETRAIN: _run_retrain,
     FIXED: _run_sweep,
     SEARCH: _run_sweep,
+    RUNNER: _run_runner,
 }
 
 

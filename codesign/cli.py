@@ -5,6 +5,8 @@
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME
                    [--preset default|small|paper] [--vec auto|batch|dummy|subproc] [--resume]
                    [--env-kwargs JSON] [--pictures] [--n-envs 8] [--prune-designs 100] ...
+    codesign rank ENV_ID --timesteps 1e6 --seed 0 --out runs/NAME [--resume]
+                  [--ranking default] [--shared 0.3] [--candidates 7] [--halving 0.4] ...
     codesign eval RUN_DIR --episodes 100 [--rewrite-final]
     codesign render RUN_DIR     (gait.mp4 and gait.png in RUN_DIR; --video, --filmstrip: elsewhere)
 
@@ -30,6 +32,7 @@ from tqdm import tqdm
 from codesign.envs import AUTO_VEC, DEFAULT_VEC, TORCH_THREADS, VECS
 from codesign.evaluation import EVAL_EPISODES
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from codesign.ranking import RANKING_PRESETS, RankingConfig
 from codesign.rundir import RunDirError
 from gym_morph.registration import MAX_EPISODE_STEPS
 
@@ -148,34 +151,22 @@ def _field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-def add_preset_arguments(parser: argparse.ArgumentParser, exclude: Sequence[str] = ()) -> None:
-    """Add a flag for every :class:`~codesign.presets.Preset` field (but ``name``).
-
-    Numbers, strings and booleans (``--norm-reward`` / ``--no-norm-reward``) are plain flags;
-    tuples and the nested ``schedule`` and ``design_optim`` take JSON. A flag not given leaves
-    the preset's value; :func:`preset_overrides` collects the given ones.
-
-    Args:
-        parser: The (sub)command's parser.
-        exclude: Fields that get no flag, as they do nothing in that command (a fixed-design
-            command's :data:`~codesign.presets.DESIGN_FIELDS`).
-    """
-    group = parser.add_argument_group(
-        "settings", "fields of the preset, each overriding the value of --preset"
-    )
-    docs, hints, default = (
-        _field_docs(Preset),
-        typing.get_type_hints(Preset),
-        get_preset(DEFAULT_PRESET),
-    )
-    for f in dataclasses.fields(Preset):
+def add_field_arguments(
+    parser: argparse.ArgumentParser, cls: type, default: Any, title: str, description: str,
+    exclude: Sequence[str] = (),
+) -> None:  # fmt: skip
+    """Add a flag for every field of the dataclass ``cls`` (but ``name`` and ``exclude``), its
+    help from the class docstring and ``default``'s value (see :func:`add_preset_arguments`)."""
+    group = parser.add_argument_group(title, description)
+    docs, hints = _field_docs(cls), typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
         if f.name == "name" or f.name in exclude:
             continue
         flag, hint, value = "--" + f.name.replace("_", "-"), hints[f.name], getattr(default, f.name)
         if dataclasses.is_dataclass(value):
             value = dataclasses.asdict(value)
         shown = json.dumps(value) if isinstance(value, (dict, tuple)) else value
-        text = f"{docs.get(f.name, f.name)} (default preset: {shown})".replace("%", "%%")
+        text = f"{docs.get(f.name, f.name)} (default {default.name}: {shown})".replace("%", "%%")
         if hint is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         elif hint is int or hint == (int | None):
@@ -188,10 +179,33 @@ def add_preset_arguments(parser: argparse.ArgumentParser, exclude: Sequence[str]
             group.add_argument(flag, type=_json, default=None, metavar="JSON", help=text)
 
 
+def field_values(args: argparse.Namespace, cls: type) -> dict[str, Any]:
+    """The fields of the dataclass ``cls`` given on the command line."""
+    names = [f.name for f in dataclasses.fields(cls) if f.name != "name"]
+    return {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+
+
+def add_preset_arguments(parser: argparse.ArgumentParser, exclude: Sequence[str] = ()) -> None:
+    """Add a flag for every :class:`~codesign.presets.Preset` field (but ``name``).
+
+    Numbers, strings and booleans (``--norm-reward`` / ``--no-norm-reward``) are plain flags;
+    tuples and the nested ``schedule`` and ``design_optim`` take JSON. A flag not given leaves
+    the preset's value; :func:`preset_overrides` collects the given ones.
+
+    Args:
+        parser: The (sub)command's parser.
+        exclude: Fields that get no flag, as they do nothing in that command (a fixed-design
+            command's :data:`~codesign.presets.DESIGN_FIELDS`).
+    """
+    add_field_arguments(
+        parser, Preset, get_preset(DEFAULT_PRESET), "settings",
+        "fields of the preset, each overriding the value of --preset", exclude,
+    )  # fmt: skip
+
+
 def preset_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The preset fields given on the command line (see :func:`add_preset_arguments`)."""
-    names = [f.name for f in dataclasses.fields(Preset) if f.name != "name"]
-    return {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+    return field_values(args, Preset)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -225,6 +239,35 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_env_kwargs_argument(t)
     add_preset_arguments(t)
+    k = sub.add_parser(
+        "rank",
+        help="the ranking learner: bodies ranked by what they score once trained on them",
+        description="A shared policy on a mixture of bodies, then successive halving: each "
+        "candidate body (the default and the mixture's modes) gets a copy of the policy "
+        "fine-tuned on it alone and is scored on selection episodes; the better half goes on, "
+        "and the last body trains to the end of the budget. Every step counts in --timesteps. "
+        "See codesign/ranking.py.",
+    )
+    k.add_argument("env_id", help="e.g. MorphHopper-v1")
+    k.add_argument(
+        "--timesteps", type=_timesteps, required=True,
+        help="the budget T of every step: training and selection episodes, e.g. 1e6",
+    )  # fmt: skip
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--out", required=True, help="run directory (must not exist, unless --resume)")
+    k.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET,
+                   help="the learner's settings")  # fmt: skip
+    k.add_argument("--ranking", choices=sorted(RANKING_PRESETS), default="default",
+                   help="the ranking's settings")  # fmt: skip
+    k.add_argument("--vec", choices=[AUTO_VEC, *sorted(VECS)], default=DEFAULT_VEC,
+                   help="vector env (as codesign train's)")  # fmt: skip
+    k.add_argument("--resume", action="store_true", help="continue the run in --out from its stage")
+    add_env_kwargs_argument(k)
+    add_field_arguments(
+        k, RankingConfig, RANKING_PRESETS["default"], "ranking",
+        "fields of the ranking's settings, each overriding the value of --ranking",
+    )  # fmt: skip
+    add_preset_arguments(k)
     r = sub.add_parser(
         "render",
         help="render the final design's gait: video and filmstrip",
@@ -328,6 +371,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(report, indent=2))
         return 0
 
+    if args.command == "rank":
+        return _rank(args, argv)
+
     try:
         # Every check first: bad input is refused here, before any work. An error raised by
         # the run itself is not caught below, and keeps its traceback.
@@ -370,6 +416,43 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print(f"gait (filmstrip of the final design): {save_filmstrip(args.out)}")
         print(f"design distribution over training:    {design_evolution(args.out)}")
+    return 0
+
+
+def _rank(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    """``codesign rank``: checks first, then the stages."""
+    from codesign import ranking
+
+    try:
+        setup = ranking.prepare(
+            args.env_id, args.timesteps, seed=args.seed, out=args.out, preset=args.preset,
+            ranking=args.ranking, ranking_overrides=field_values(args, RankingConfig),
+            resume=args.resume, vec=args.vec, env_kwargs=args.env_kwargs,
+            **preset_overrides(args),
+        )  # fmt: skip
+    except ValueError as err:
+        print(f"codesign rank: error: {err}", file=sys.stderr)
+        return 2
+    command = ["codesign", *(argv if argv is not None else sys.argv[1:])]
+    try:
+        result = ranking.run(setup, command, progress=True, torch_threads=TORCH_THREADS)
+    except RunDirError as err:
+        print(f"codesign rank: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: every finished stage is kept, and the stage in progress has its "
+            f"checkpoint; continue with\n  codesign rank {args.env_id} --timesteps "
+            f"{args.timesteps} --seed {args.seed} --out {args.out} --resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(summary(result))
+    rounds = result.extra["rounds"]
+    for r in rounds:
+        scores = ", ".join(f"{k} {v:.1f}" for k, v in r["scores"].items())
+        print(f"round {r['round']} ({r['steps']} steps each): {scores}")
+    print(f"winner {result.extra['winner']}; steps of T spent: {result.extra['timesteps_budget']}")
     return 0
 
 

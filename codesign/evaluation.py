@@ -461,8 +461,13 @@ def protocol_scores(
 ) -> dict[str, Any]:
     """A finished run's score by the protocol: :func:`final_scores` on the final-score seeds, or
     (``evaluation="selection"``, a search's trial) :func:`selection_scores`, each from the run's
-    seed and its offset. ``normalizer``: the observation statistics of a loaded policy (None:
-    the model's env's)."""
+    seed and its offset; ``evaluation="none"``: no episodes, no score. ``normalizer``: the
+    observation statistics of a loaded policy (None: the model's env's)."""
+    if evaluation == "none":  # a stage of a longer run: nothing scored, nothing spent
+        return {
+            "return_mean": None, "return_std": None, "stochastic_return_mean": None,
+            "stochastic_return_std": None, "timesteps_eval": 0,
+        }  # fmt: skip
     score = final_scores if evaluation == "final" else selection_scores
     offset = FINAL_EVAL_SEED_OFFSET if evaluation == "final" else DESIGN_EVAL_SEED_OFFSET
     return score(

@@ -59,8 +59,9 @@ CHECKPOINTS_PER_RUN = 10
 
 #: How a run is scored: ``final`` by the protocol on the final-score seeds (a run whose score is
 #: reported as it is: co-design, ``default``, ``retrain``), ``selection`` on the seeds of choices
-#: (a search's trial, scored again on fresh seeds if it is chosen).
-EVALUATIONS = ("final", "selection")
+#: (a search's trial, scored again on fresh seeds if it is chosen), ``none`` not at all (a stage
+#: of a longer run whose policy goes on training: the ranking learner's shared phase).
+EVALUATIONS = ("final", "selection", "none")
 
 #: The wall time a run's attempts have spent, kept up to date while it runs: ``wall_time_s``
 #: (over every attempt, a resumed run's included) and ``attempts``.
@@ -95,6 +96,9 @@ class Setup:
         env_kwargs: Keywords of every env of the run.
         wall_time_before_s: Wall time the run's earlier attempts spent (a resumed run's).
         attempt: Which attempt at the run this is (1: the first).
+        init: A run directory whose checkpoint the run starts from instead of a new learner
+            (its policy, optimizer state and observation statistics; its steps are not this
+            run's), or None. Recorded in ``config.json``.
     """
 
     env_id: str
@@ -114,6 +118,7 @@ class Setup:
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     wall_time_before_s: float = 0.0
     attempt: int = 1
+    init: str | None = None
 
     @property
     def fixed(self) -> bool:
@@ -138,6 +143,8 @@ class Setup:
         """The run's own keys of ``config.json``: a fixed-design run's body and the seeds it
         is scored on, and :attr:`extra`."""
         extra = dict(self.extra)
+        if self.init is not None:
+            extra["init"] = self.init
         if self.fixed:
             extra["design"] = self.space.as_dict(self.design)
             extra.setdefault("eval_seeds", self.evaluation)
@@ -165,6 +172,7 @@ def resolve(
     design: Any = None,
     evaluation: str = "final",
     extra: Mapping[str, Any] | None = None,
+    init: str | None = None,
 ) -> Setup:
     """The run's settings and options, all validated; nothing is written.
 
@@ -176,6 +184,8 @@ def resolve(
             the run records that learner's method (``codesign`` for ``reinforce``); a
             fixed-design method (``default``, ``retrain``, a search's) trains on ``design``.
         design: A fixed-design run's body (array or dict, physical units; None: the default).
+        init: A run directory with a checkpoint to start the learner from (see
+            :attr:`Setup.init`); its learner must be the settings'.
 
     Other arguments are those of :func:`codesign.training.train` and
     :func:`baselines.trainer.train_fixed_design`.
@@ -253,6 +263,8 @@ def resolve(
     else:
         method = get_design_learner(settings.design_learning).method
         settings.schedule.validate(total_timesteps, settings.rollout_size)
+    if init is not None:
+        _check_init(RunDir(init), env_id, settings)
     vec = resolve_vec(env_id, vec)
     if eval_envs < 1:
         raise ValueError(f"eval_envs={eval_envs} must be >= 1")
@@ -266,7 +278,26 @@ def resolve(
         checkpoint_every=checkpoint_every, eval_envs=eval_envs, settings=settings, space=space,
         run=run, resume=bool(resume), design=x, evaluation=evaluation, extra=dict(extra or {}),
         env_kwargs=env_kwargs, wall_time_before_s=wall_time_before_s, attempt=attempt,
+        init=None if init is None else str(init),
     )  # fmt: skip
+
+
+def _check_init(init: RunDir, env_id: str, settings: Preset) -> None:
+    """Refuse a run to start from that cannot: no checkpoint, another env or another learner."""
+    if not init.has_config or not init.has_checkpoint:
+        raise RunDirError(
+            f"init={init.path!r} must be a run directory with a checkpoint to start from"
+        )
+    check_checkpoint(init)
+    config = init.config()
+    if config["env_id"] != env_id:
+        raise ValueError(f"init={init.path!r} is a run of {config['env_id']}, not of {env_id}")
+    algo = init.settings().get("algo")
+    if algo != settings.algo:
+        raise ValueError(
+            f"init={init.path!r} trained algo={algo!r}; a run that starts from it must use the "
+            f"same learner, not algo={settings.algo!r}"
+        )
 
 
 def _same_unfinished_run(
@@ -368,6 +399,11 @@ def _build(setup: Setup, command: list[str] | None, designer: Any, logs: tuple[s
             # A fixed-design run's checkpoints hold no learner state.
             designer.load_state_dict(state.get("callback", {}))
             model.num_timesteps = int(state["num_timesteps"])
+        elif setup.init is not None:
+            # The policy, its optimizer and the observation statistics of another run; its
+            # steps are not this run's (learn() counts from 0).
+            model, venv, _ = load_checkpoint(RunDir(setup.init), venv)
+            model.num_timesteps = 0
         else:
             model = build_model(venv, s, setup.space.dim, setup.seed, setup.total_timesteps)
             venv = model.get_env()

@@ -21,8 +21,9 @@ class RunResult:
         method: ``codesign``, ``default``, ``random``, ``bayesopt`` (or a trial's method).
         seed: The run's seed.
         design: The final design, ``{name: value}`` in physical units.
-        return_mean: Mean return of the evaluation episodes (the protocol's action mode).
-        return_std: Their standard deviation.
+        return_mean: Mean return of the evaluation episodes (the protocol's action mode); None
+            for a stage of a longer run, which is not scored (``evaluation="none"``).
+        return_std: Their standard deviation (None: not scored).
         eval_episodes: Number of evaluation episodes.
         timesteps_train: Training steps used (a sweep: of every trial).
         timesteps_eval: Evaluation steps used, pruning and histograms included.
@@ -39,8 +40,8 @@ class RunResult:
     method: str
     seed: int
     design: dict[str, float]
-    return_mean: float
-    return_std: float
+    return_mean: float | None
+    return_std: float | None
     eval_episodes: int
     timesteps_train: int
     timesteps_eval: int
@@ -75,10 +76,6 @@ class RunResult:
         common = {key: record[key] for key in cls.keys() if key in record}
         extra = {k: v for k, v in record.items() if k not in common and k != "run_dir"}
         return cls(**common, extra=extra, run_dir=run_dir)
-
-
-#: The keys of every final.json, derived from :class:`RunResult`.
-FINAL_KEYS = RunResult.keys()
 
 
 #: The keys of every final.json, derived from :class:`RunResult`.
@@ -120,9 +117,9 @@ def make_result(
         method=method,
         seed=int(seed),
         design=dict(design),
-        return_mean=float(scores["return_mean"]),
-        return_std=float(scores["return_std"]),
-        eval_episodes=int(eval_episodes),
+        return_mean=_number(scores["return_mean"]),
+        return_std=_number(scores["return_std"]),
+        eval_episodes=int(eval_episodes) if scores["return_mean"] is not None else 0,
         timesteps_train=int(timesteps_train),
         timesteps_eval=int(timesteps_eval_before + scores["timesteps_eval"]),
         wall_time_s=float(wall_time_s),
@@ -131,3 +128,7 @@ def make_result(
         extra=dict(extra or {}),
         run_dir=run_dir,
     )
+
+
+def _number(value: Any) -> float | None:
+    return None if value is None else float(value)

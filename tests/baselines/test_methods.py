@@ -49,16 +49,18 @@ def lattice():
 def test_the_built_in_methods_are_the_records_of_the_previous_tables():
     from baselines import plots, report, spec, sweep
 
-    builtin = ("codesign", "retrain", "null", "frozen", "default", "random", "bayesopt")
+    builtin = ("codesign", "retrain", "null", "frozen", "ranking", "default", "random", "bayesopt")
     assert spec.METHODS == builtin
     assert spec.CODESIGN_METHODS == {"codesign": "reinforce", "null": "null", "frozen": "frozen"}
     assert spec.BUDGET_FACTORS == {"random": 3, "bayesopt": 1} and sweep.SEARCHES == (
         "random", "bayesopt",
     )  # fmt: skip
     assert set(sweep.BASELINES) == {"default", "fixed", "random", "bayesopt"}
-    assert report.DESIGN_METHODS == ("codesign", "null", "random", "bayesopt")
+    assert report.DESIGN_METHODS == ("codesign", "null", "ranking", "random", "bayesopt")
     assert report.TREND_METHODS == ("codesign", "null")
-    assert report.COMPARISONS[-1] == ("retrain", "default") and len(report.COMPARISONS) == 7
+    assert report.COMPARISONS[-3:] == (
+        ("retrain", "default"), ("ranking", "default"), ("ranking", "codesign"),
+    ) and len(report.COMPARISONS) == 10  # fmt: skip
     assert plots.COLORS["codesign"] == "C0" and plots.COLORS["bayesopt"] == "C3"
     assert all(isinstance(m.search(2, seed=0, n_trials=3), Search)
                for m in METHODS.values() if m.kind == methods.SEARCH)  # fmt: skip
@@ -117,7 +119,7 @@ def test_a_registered_search_is_a_method_of_sweeps_specs_studies_and_reports(tmp
     summary = open(write_report(out).path).read()
     assert f"| lattice | {LATTICE.description} |" in summary
     assert f"| {TOY_ID} | codesign | lattice |" in summary  # co-design against every method
-    assert methods.color("lattice") == "C9" and methods.method_key("lattice")[0] == 8
+    assert methods.color("lattice") == "C9" and methods.method_key("lattice")[0] == 9
 
 
 def test_the_report_reads_a_control_s_method_from_the_study_old_records_and_new(tmp_path):
@@ -174,3 +176,62 @@ def test_the_guide_s_design_learner_runs_through_baselines_study_run(tmp_path, c
         summary = f.read()
     assert "the cross-entropy method on the body" in summary
     assert "codesign against cem" in summary
+
+
+RANKING_SPEC = f"""\
+description = "the ranking learner beside the default body, and its bodies retrained"
+envs = ["{study_fns.TOY_ID}"]
+timesteps = 4096
+
+[overrides]
+n_envs = 2
+n_steps = 32
+batch_size = 64
+n_epochs = 1
+eval_episodes = 3
+
+[methods.ranking]
+seeds = [0]
+options = {{candidates = 2, rank_episodes = 1}}
+
+[methods.default]
+seeds = [0]
+
+[methods.retrain]
+seeds = [0]
+source = "ranking"
+"""
+
+
+@pytest.mark.heavy
+def test_the_ranking_learner_runs_through_baselines_study_run(tmp_path, capsys):
+    # A method of kind "runner": its record's runner makes its runs, with its spec options.
+    from baselines import cli
+
+    spec = study_fns.write(tmp_path / "ranking.toml", RANKING_SPEC)
+    out = str(tmp_path / "study")
+    assert cli.main(["study", "run", spec, "--out", out]) == 0
+    assert "3 of 3 runs done" in capsys.readouterr().out
+    with open(os.path.join(out, study_fns.name("ranking", 0), "final.json")) as f:
+        final = json.load(f)
+    with open(os.path.join(out, study_fns.name("ranking", 0), "config.json")) as f:
+        config = json.load(f)
+    assert final["method"] == "ranking" and final["timesteps_budget"] <= 4096
+    assert config["ranking"]["candidates"] == 2 and config["ranking"]["rank_episodes"] == 1
+    with open(os.path.join(out, study_fns.name("retrain", 0), "final.json")) as f:
+        assert json.load(f)["design"] == final["design"]
+    assert cli.main(["study", "report", out]) == 0
+    with open(os.path.join(out, "summary.md")) as f:
+        summary = f.read()
+    assert "successive halving" in summary and "ranking against default" in summary
+
+
+def test_a_runner_s_options_are_checked_with_the_spec(tmp_path):
+    from baselines.spec import SpecError, load_spec
+
+    bad = RANKING_SPEC.replace("candidates = 2", "candidatez = 2")
+    with pytest.raises(SpecError, match="methods.ranking.options: unknown ranking setting"):
+        load_spec(study_fns.write(tmp_path / "bad.toml", bad))
+    short = RANKING_SPEC.replace("timesteps = 4096", "timesteps = 640")
+    with pytest.raises(SpecError, match="too small for the ranking learner"):
+        load_spec(study_fns.write(tmp_path / "short.toml", short))
