@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from scipy import stats as scipy_stats
 
 from baselines import stats
 from baselines.compare import load_runs
@@ -38,10 +39,20 @@ def describe(runs: list[RunResult]) -> str:
     returns = np.array([r.return_mean for r in runs])
     wall = np.mean([r.wall_time_s for r in runs]) / 60
     seeds = ",".join(str(r.seed) for r in runs)
+    low, high = t_interval(returns)
     return (
-        f"n={len(runs)} seeds {seeds}: mean {returns.mean():,.0f}, sd {returns.std(ddof=1):,.0f}, "
-        f"{wall:.1f} min per run"
+        f"n={len(runs)} seeds {seeds}: mean {returns.mean():,.0f} [95% t {low:,.0f}, "
+        f"{high:,.0f}], sd {returns.std(ddof=1):,.0f}, {wall:.1f} min per run"
     )
+
+
+def t_interval(values: np.ndarray) -> tuple[float, float]:
+    """The two-sided 95% t-interval of the mean of ``values`` (nan with fewer than two)."""
+    n = len(values)
+    if n < 2:
+        return float("nan"), float("nan")
+    half = scipy_stats.t.ppf(0.975, n - 1) * np.std(values, ddof=1) / np.sqrt(n)
+    return float(np.mean(values) - half), float(np.mean(values) + half)
 
 
 def main() -> None:
@@ -70,6 +81,12 @@ def main() -> None:
             f"new - old = {-worse.difference:,.0f} [95% bootstrap {-worse.high:,.0f}, "
             f"{-worse.low:,.0f}]"
         )
+        if worse.t_low is not None:
+            lo, hi = -worse.t_high, -worse.t_low
+            print(
+                f"  new - old, Welch's 95% t-interval: [{lo:,.0f}, {hi:,.0f}], as a ratio of "
+                f"old's mean [{1 + lo / np.mean(b):.3f}, {1 + hi / np.mean(b):.3f}]"
+            )
         verdict = "passes" if passed else "fails"
         print(
             f"  {verdict} the registered test (mean at most {args.max_drop:.0%} below, "

@@ -1,0 +1,126 @@
+"""How well the ranking learner's scores, and the shared policy's, rank bodies as PPO trained on
+each alone ranks them (issue 36, section 3).
+
+For every candidate body of finished ranking runs (``codesign rank``, or a study's ``ranking``
+runs) it puts three numbers side by side:
+
+- ``zero-shot``: the shared phase's policy on the body, untouched, scored on the same selection
+  episodes as the rounds (evaluated here, from ``shared/checkpoint``: no step of the run);
+- ``round 0``: the learner's own score of the body, after its first fine-tuning (``ranking.json``);
+- ``alone``: the final return of PPO trained on that body alone for T (``--alone``: finished
+  fixed-design runs, ``baselines default --design``, matched to a candidate by its body).
+
+Per env it prints the table and Spearman's rank correlation of ``zero-shot`` and of
+``round 0`` with ``alone`` over the bodies that have all three (with the candidates of every
+run given pooled), and the commands that would train the bodies that have no ``alone`` run yet.
+
+Usage::
+
+    python benchmarks/ranking_correlation.py \\
+        --runs runs/ranking/a-frozen/MorphHopper-v1__ranking__s* --alone runs/alone/* \\
+        --out results/ranking/correlation.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+from scipy import stats
+
+from codesign.checkpoint import load_policy
+from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, selection_scores
+from codesign.presets import resolve_settings
+from codesign.ranking import RANKING, SHARED, resolve_ranking
+from codesign.rundir import RunDir
+from gym_morph import DesignSpace
+
+
+def _key(design: dict[str, float]) -> tuple:
+    return tuple(round(float(v), 9) for v in design.values())
+
+
+def candidates(run_dir: str) -> list[dict]:
+    """The candidates of one finished ranking run: body, round-0 score, zero-shot score."""
+    run = RunDir(run_dir)
+    config = run.config()
+    with open(run.file(RANKING)) as f:
+        ranking = json.load(f)
+    settings = resolve_settings(config["preset"])
+    config_ranking = resolve_ranking(config["ranking"])
+    rounds = settings.replace(eval_episodes=config_ranking.rank_episodes)
+    model, normalizer = load_policy(RunDir(os.path.join(run_dir, SHARED)))
+    space = DesignSpace(
+        **{k: config["design_space"][k] for k in ("names", "default", "low", "high")}
+    )
+    out = []
+    for name, design in ranking["candidates"].items():
+        zero = selection_scores(
+            model, config["env_id"], space.validate(design), rounds,
+            n_envs=int(config.get("eval_envs", 8)),
+            seed=int(config["seed"]) + DESIGN_EVAL_SEED_OFFSET, normalizer=normalizer,
+            env_kwargs=config.get("env_kwargs") or {},
+        )  # fmt: skip
+        out.append({
+            "run": run_dir, "env_id": config["env_id"], "seed": config["seed"], "candidate": name,
+            "design": design, "zero_shot": zero["return_mean"],
+            "round0": ranking["rounds"][0]["scores"].get(name) if ranking["rounds"] else None,
+            "winner": ranking.get("winner") == name,
+        })  # fmt: skip
+    return out
+
+
+def alone_returns(run_dirs: list[str]) -> dict[tuple, list[float]]:
+    """Final returns of finished fixed-design runs (or sweeps of one trial), by env and body."""
+    out: dict[tuple, list[float]] = {}
+    for path in run_dirs:
+        final = RunDir(path).final()
+        out.setdefault((final.env_id, _key(final.design)), []).append(float(final.return_mean))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", nargs="+", required=True, help="finished ranking runs")
+    parser.add_argument("--alone", nargs="*", default=[], help="finished fixed-design runs")
+    parser.add_argument("--timesteps", default="1e6", help="T of the alone runs to suggest")
+    parser.add_argument("--out", default=None, help="write every row to this JSON file")
+    args = parser.parse_args()
+    rows = [row for run in args.runs for row in candidates(run)]
+    alone = alone_returns(args.alone)
+    for row in rows:
+        returns = alone.get((row["env_id"], _key(row["design"])))
+        row["alone"] = float(np.mean(returns)) if returns else None
+        row["alone_runs"] = len(returns or [])
+    for env in sorted({r["env_id"] for r in rows}):
+        mine = [r for r in rows if r["env_id"] == env]
+        print(f"{env}: {len(mine)} candidate bodies of {len({r['run'] for r in mine})} runs")
+        print(f"  {'run':>4} {'body':>5} {'zero-shot':>10} {'round 0':>9} {'alone':>9}")
+        for r in mine:
+            alone_text = "-" if r["alone"] is None else f"{r['alone']:9.1f}"
+            round0 = "-" if r["round0"] is None else f"{r['round0']:9.1f}"
+            mark = " (winner)" if r["winner"] else ""
+            print(f"  s{r['seed']:>3} {r['candidate']:>5} {r['zero_shot']:10.1f} {round0:>9} "
+                  f"{alone_text:>9}{mark}")  # fmt: skip
+        full = [r for r in mine if r["alone"] is not None and r["round0"] is not None]
+        if len(full) >= 3:
+            truth = [r["alone"] for r in full]
+            for label, key in (("zero-shot", "zero_shot"), ("round 0", "round0")):
+                rho, p = stats.spearmanr([r[key] for r in full], truth)
+                print(f"  Spearman of {label} with alone over {len(full)} bodies: "
+                      f"{rho:.2f} (p = {p:.3f})")  # fmt: skip
+        missing = {_key(r["design"]): r for r in mine if r["alone"] is None}
+        for r in missing.values():
+            body = ",".join(f"{k}={v!r}" for k, v in r["design"].items())
+            out = f"runs/alone/{env}__s{r['seed']}{r['candidate']}"
+            print(f"  to train: baselines default {env} --timesteps {args.timesteps} "
+                  f"--design {body} --out {out}")  # fmt: skip
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(rows, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
