@@ -4,9 +4,17 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 RUFF := $(VENV)/bin/ruff
-# torch comes first and pinned: a plain `torch` requirement can pull a multi-GB CUDA build,
-# and SB3 runs these small MLPs faster on the CPU anyway.
-TORCH ?= torch==2.13.0
+# The lock: the exact version of every package that `make demo` installs (requirements/base.txt)
+# and that `make test` and CI install (requirements/dev.txt: the test extras too), made by
+# `make lock` from setup.py's ranges with pip-tools. `pip install gym-morph` keeps the ranges.
+LOCK := requirements/base.txt
+LOCK_DEV := requirements/dev.txt
+# torch stays at the CPU build (requirements/constraints.txt): a plain `torch` requirement can
+# pull a multi-GB CUDA build, and SB3 runs these small MLPs faster on the CPU anyway.
+LOCK_CONSTRAINTS := requirements/constraints.txt
+PIP_TOOLS := pip-tools==7.6.2
+PIP_COMPILE := CUSTOM_COMPILE_COMMAND="make lock" $(VENV)/bin/pip-compile --quiet --strip-extras --no-emit-index-url \
+	--no-emit-find-links
 # Python code checked by ruff (house style: ruff.toml).
 LINTED := gym_morph codesign baselines benchmarks tests setup.py
 
@@ -21,20 +29,31 @@ TEST_ARGS ?= -n auto --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 
-.PHONY: demo tour test check lint fix bench clean
+.PHONY: demo tour test check lint fix bench lock clean
 
-# The package and what it runs on (all `make demo` needs) ...
-$(VENV)/.installed: setup.py
+# The package and what it runs on (all `make demo` needs), at the lock's versions ...
+$(VENV)/.installed: setup.py $(LOCK)
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet "$(TORCH)"
-	$(PIP) install --quiet -e .
+	$(PIP) install --quiet -r $(LOCK)
+	$(PIP) install --quiet --no-deps -e .
 	touch $@
 
-# ... and the test extras (pytest, nbmake, Ray, ruff) for `make test`, `make check`, `make lint`.
-$(VENV)/.installed-dev: $(VENV)/.installed
-	$(PIP) install --quiet -e ".[dev]"
+# ... and the test extras (pytest, nbmake, Ray, SBX, MuJoCo Warp, ruff) for `make test`,
+# `make check`, `make lint`.
+$(VENV)/.installed-dev: $(VENV)/.installed $(LOCK_DEV)
+	$(PIP) install --quiet -r $(LOCK_DEV)
 	touch $@
+
+# `make lock`: the lock made again from setup.py's ranges, every pin kept that still satisfies
+# them; `make lock UPGRADE=1` moves every package to the newest version they allow. Then run
+# `make test`, and `python -m tests.reproduction --write` if the numbers moved (docs/rundirs.md).
+lock:
+	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet "$(PIP_TOOLS)"
+	$(PIP_COMPILE) $(if $(UPGRADE),--upgrade) --extra dev -c $(LOCK_CONSTRAINTS) \
+		-o $(LOCK_DEV) setup.py
+	$(PIP_COMPILE) -c $(LOCK_DEV) -o $(LOCK) setup.py
 
 # `make demo`: co-design of MorphHopper-v1 on a small budget, with a progress bar and a summary.
 demo: $(VENV)/.installed

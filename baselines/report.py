@@ -60,6 +60,7 @@ from baselines.studydir import (
     StudyDir,
 )
 from baselines.sweepdir import open_run
+from codesign.config import describe_differences, lock_versions, versions_differ
 from codesign.envs import check_design_env
 from codesign.presets import DESIGN_FIELDS, PRESETS
 from codesign.record import RunResult
@@ -494,7 +495,7 @@ def _settings_lines(results: StudyResults) -> list[str]:
             seeds = ", ".join(map(str, g["seeds"]))
             what = f"Design learning of {g['method']} on {g['env_id']} (seeds {seeds})"
             lines += ["", f"{what}: {values}."]
-    return lines + ["", code_line(results), ""]
+    return lines + ["", code_line(results), "", versions_line(results), ""]
 
 
 def code_line(results: StudyResults) -> str:
@@ -523,6 +524,38 @@ def code_line(results: StudyResults) -> str:
             parts.append(f"commit `{key[0]}`{changes} ({runs})")
     head = "Code the runs ran on (gym-morph's git commit, from each `config.json`)"
     return f"{head}: {'; '.join(parts)}."
+
+
+def versions_line(results: StudyResults) -> str:
+    """Which finished runs were made with other package versions than the lock's (their
+    ``config.json``'s ``versions`` against ``requirements/dev.txt``), and which versions."""
+    if lock_versions() is None:
+        return "Versions: no lock to compare the runs' versions with (not a source checkout)."
+    groups: dict[str, list[str]] = {}
+    unknown = 0
+    for r in results.runs:
+        if r.name not in results.results:
+            continue
+        try:
+            differ = versions_differ(open_run(r.out).versions())
+        except RunDirError:
+            differ = None
+        if differ is None:
+            unknown += 1
+        elif differ:
+            groups.setdefault(describe_differences(differ), []).append(r.name)
+    if not groups and not unknown:
+        return "Versions: every finished run was made with the lock's versions (`make lock`)."
+    parts = []
+    for what, names in sorted(groups.items(), key=lambda kv: -len(kv[1])):
+        shown = ", ".join(f"`{n}`" for n in names[:3]) + (", ..." if len(names) > 3 else "")
+        parts.append(f"{len(names)} run{'s' if len(names) > 1 else ''} ({shown}) with {what}")
+    if unknown:
+        parts.append(f"{unknown} run{'s' if unknown > 1 else ''} recorded no versions")
+    return (
+        "Versions: runs made with other versions than the lock's, whose numbers may not "
+        "reproduce at the lock's (docs/rundirs.md): " + "; ".join(parts) + "."
+    )
 
 
 # ------------------------------------------------------------------------------- the summary

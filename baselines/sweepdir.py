@@ -75,6 +75,15 @@ class SweepDir(RunDir):
         best = self.trial(str(self.final().extra.get("best_trial")))
         return best.code() if best.has_config else None
 
+    def versions(self) -> dict[str, str] | None:
+        """The package versions the sweep ran on: its best trial's (None before it finished)."""
+        if self.has_config:
+            return super().versions()
+        if not self.is_finished:
+            return None
+        best = self.trial(str(self.final().extra.get("best_trial")))
+        return best.versions() if best.has_config else None
+
     def settings(self) -> dict[str, Any]:
         """Every setting of the sweep's learner: its best trial's (or, when that is gone, the
         preset and overrides in ``sweep.json``).

@@ -368,6 +368,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (ValueError, OSError) as err:
             print(f"codesign eval: error: {err}", file=sys.stderr)
             return 2
+        if report["versions_differ"]:
+            from codesign.config import describe_differences
+
+            differ = {k: tuple(v) for k, v in report["versions_differ"].items()}
+            print(
+                f"codesign eval: note: {args.run_dir} was made with other versions than the "
+                f"lock's: {describe_differences(differ)}; its numbers may not reproduce here "
+                "(docs/rundirs.md, 'Reproduce a record exactly')",
+                file=sys.stderr,
+            )
         print(json.dumps(report, indent=2))
         return 0
 

@@ -35,6 +35,66 @@ def versions() -> dict[str, str]:
     }
 
 
+#: The lock of the tests' environment (``make lock``), from the root of a source checkout.
+LOCK_FILE = os.path.join("requirements", "dev.txt")
+#: The distribution each key of :func:`versions` names (None: not a locked package).
+VERSION_PACKAGES = {
+    "gym_morph": None,
+    "gymnasium": "gymnasium",
+    "mujoco": "mujoco",
+    "stable_baselines3": "stable-baselines3",
+    "torch": "torch",
+    "numpy": "numpy",
+    "python": None,
+}
+
+
+def _normalized(name: str) -> str:
+    return name.lower().replace("_", "-").replace(".", "-")
+
+
+@functools.cache
+def lock_versions(path: str | None = None) -> dict[str, str] | None:
+    """The lock's ``{package: version}`` (``requirements/dev.txt`` of the source checkout the
+    package runs from, or ``path``); None where there is none (an installed wheel)."""
+    if path is None:
+        root = os.path.dirname(os.path.dirname(os.path.abspath(gym_morph.__file__)))
+        path = os.path.join(root, LOCK_FILE)
+    if not os.path.exists(path):
+        return None
+    pins = {}
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            line = line.split("#", 1)[0].strip()
+            if "==" in line and not line.startswith("-"):
+                name, version = line.split("==", 1)
+                pins[_normalized(name.split("[")[0])] = version.strip()
+    return pins
+
+
+def versions_differ(
+    recorded: dict[str, str] | None, lock: dict[str, str] | None = None
+) -> dict[str, tuple[str, str]] | None:
+    """The packages a run's recorded ``versions`` (``config.json``) hold at other versions than
+    the lock: ``{key: (recorded, locked)}``, empty when none differs; None when there is no lock
+    or the run recorded no versions, so nothing can be compared."""
+    lock = lock_versions() if lock is None else lock
+    if not lock or not recorded:
+        return None
+    differ = {}
+    for key, version in recorded.items():
+        package = VERSION_PACKAGES.get(key, key)
+        locked = lock.get(_normalized(package)) if package else None
+        if locked is not None and locked != version:
+            differ[key] = (version, locked)
+    return differ
+
+
+def describe_differences(differ: dict[str, tuple[str, str]]) -> str:
+    """``mujoco 4.1.0 (lock 4.2.0), torch ...``."""
+    return ", ".join(f"{k} {got} (lock {want})" for k, (got, want) in sorted(differ.items()))
+
+
 @functools.cache
 def code_revision() -> dict[str, Any] | None:
     """The git commit of the gym-morph source that runs, and whether its tracked files differ

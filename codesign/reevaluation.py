@@ -21,6 +21,7 @@ from codesign.checkpoint import (
     load_policy,
     restore_torch_rng,
 )
+from codesign.config import versions_differ
 from codesign.design_learner import get_design_learner
 from codesign.envs import check_design_env
 from codesign.evaluation import (
@@ -63,9 +64,13 @@ def evaluate(
         normalizer=normalizer,
         env_kwargs=RunDir(run_dir).env_kwargs(),
     )
+    differ = versions_differ(RunDir(run_dir).config().get("versions"))
     return {
         "env_id": final.env_id,
         "design": final.design,
+        # The packages the run was made with at other versions than the lock's: its policy
+        # may score differently here (docs/rundirs.md, 'Reproduce a record exactly').
+        "versions_differ": None if differ is None else {k: list(v) for k, v in differ.items()},
         "episodes": episodes,
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),

@@ -177,6 +177,15 @@ class RunDir(Directory):
         """
         return self.config().get("code")
 
+    def versions(self) -> dict[str, str] | None:
+        """The package versions the run was made with (``config.json``'s ``versions``), or None
+        where it recorded none.
+
+        Raises:
+            RunDirError: If the directory is not a run directory.
+        """
+        return self.config().get("versions")
+
     def update_config(self, **changes: Any) -> None:
         """Rewrite ``config.json`` with some keys changed (atomically)."""
         config = self.config()

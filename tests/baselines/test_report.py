@@ -524,3 +524,29 @@ def test_the_health_rule_page_quotes_its_report_and_the_v0_figures_beside_it():
                     f"| {version} | {method} | {seeds} | {cells[3]} | {end['length']:,.0f} "
                     f"| {end['per_step']:.2f} |"
                 ) in table
+
+
+def test_the_report_names_the_runs_made_at_other_versions_than_the_lock(tmp_path):
+    from baselines.report import versions_line
+    from codesign.config import versions
+
+    spec = write(tmp_path / "spec.toml", CONSTRUCTED)
+    out = str(tmp_path / "study")
+    run_study(spec, out, SerialExecutor(), study_fns.constructed_run)
+    results = load_results(out)
+    names = sorted(results.results)
+    for i, name in enumerate(names):
+        recorded = versions()
+        if i < 2:
+            recorded["mujoco"] = "4.1.0"  # as the demo record of MuJoCo 4.1.0 was made
+        with open(os.path.join(out, name, "config.json"), "w") as f:
+            json.dump({"env_id": TOY_ID, "versions": recorded}, f)
+    line = versions_line(load_results(out))
+    assert f"2 runs (`{names[0]}`, `{names[1]}`) with mujoco 4.1.0 (lock " in line, line
+    assert names[2] not in line
+    for name in names[:2]:
+        with open(os.path.join(out, name, "config.json"), "w") as f:
+            json.dump({"env_id": TOY_ID, "versions": versions()}, f)
+    assert "every finished run was made with the lock's versions" in versions_line(
+        load_results(out)
+    )

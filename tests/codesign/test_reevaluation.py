@@ -97,3 +97,17 @@ def test_the_final_score_is_the_evaluation_protocol(hopper_run):
     seed = final.seed + FINAL_EVAL_SEED_OFFSET
     report = evaluate(out, episodes=final.eval_episodes, seed=seed)
     assert report["return_mean"] == final.return_mean
+
+
+def test_eval_names_the_versions_that_differ_from_the_lock(toy_run, tmp_path, capsys):
+    copy = str(tmp_path / "run")
+    shutil.copytree(toy_run, copy)
+    assert cli.main(["eval", copy, "--episodes", "1"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["versions_differ"] == {}  # made here, at the lock's versions
+    run = RunDir(copy)
+    run.update_config(versions={**run.config()["versions"], "mujoco": "4.1.0"})
+    assert cli.main(["eval", copy, "--episodes", "1"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["versions_differ"]["mujoco"][0] == "4.1.0"
+    assert "other versions than the lock's: mujoco 4.1.0 (lock " in captured.err
