@@ -75,6 +75,7 @@ def test_bad_settings_are_refused_with_what_to_change():
         ranking.resolve_ranking("nope")
 
 
+@pytest.mark.heavy
 def test_the_budget_holds_every_step_of_every_stage(ranked):
     final = _final(ranked)
     assert final["method"] == "ranking"
@@ -95,6 +96,7 @@ def test_the_budget_holds_every_step_of_every_stage(ranked):
     assert all(r["timesteps_train"] % ROLLOUT == 0 for r in records.values())
 
 
+@pytest.mark.heavy
 def test_the_better_half_goes_on_and_the_winner_trains_to_the_end(ranked):
     final, ranks = _final(ranked), json.load(open(os.path.join(ranked, ranking.RANKING)))
     assert len(ranks["candidates"]) == 4  # the default body and three component modes
@@ -127,12 +129,14 @@ def test_the_better_half_goes_on_and_the_winner_trains_to_the_end(ranked):
     assert final["eval_episodes"] == 3 and final["eval_seeds"] == "final"
 
 
+@pytest.mark.heavy
 def test_the_run_directory_holds_the_winners_policy_for_eval(ranked, capsys):
     assert cli.main(["eval", ranked, "--episodes", "2"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["design"] == _final(ranked)["design"] and report["episodes"] == 2
 
 
+@pytest.mark.heavy
 def test_a_stage_starts_from_the_policy_it_is_given(ranked, tmp_path):
     shared = os.path.join(ranked, "shared")
     setup = lifecycle.resolve(
@@ -175,6 +179,7 @@ class _Quiet(BaseCallback):
         return True
 
 
+@pytest.mark.heavy
 def test_ctrl_c_within_a_round_resumes_from_that_stage(ranked, tmp_path, monkeypatch):
     out = str(tmp_path / "run")
     monkeypatch.setattr(
@@ -225,6 +230,7 @@ def test_bad_input_is_refused_before_any_work(tmp_path, capsys, extra, message):
     assert "codesign rank: error:" in err and re.search(message, err), err
 
 
+@pytest.mark.heavy
 def test_an_existing_directory_is_not_overwritten(ranked, capsys):
     before = _final(ranked)
     assert _rank(ranked) == 2
