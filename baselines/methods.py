@@ -222,8 +222,7 @@ def get_method(name: str, path: str | None = None) -> Method:
     if name not in _REGISTRY and path is None:
         design_learner_method(name)
     if name not in _REGISTRY and path is not None:
-        module, _, attr = path.partition(":")
-        record = getattr(importlib.import_module(module), attr)
+        record = load_path(path)
         if not isinstance(record, Method) or record.name != name:
             raise ValueError(f"{path} is not the record of the method {name!r}")
         register_method(record)

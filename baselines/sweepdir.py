@@ -70,19 +70,22 @@ class SweepDir(RunDir):
         """The commit the sweep ran on: its best trial's (None before it finished)."""
         if self.has_config:
             return super().code()
-        if not self.is_finished:
-            return None
-        best = self.trial(str(self.final().extra.get("best_trial")))
-        return best.code() if best.has_config else None
+        best = self._best_trial()
+        return None if best is None else best.code()
 
     def versions(self) -> dict[str, str] | None:
         """The package versions the sweep ran on: its best trial's (None before it finished)."""
         if self.has_config:
             return super().versions()
+        best = self._best_trial()
+        return None if best is None else best.versions()
+
+    def _best_trial(self) -> RunDir | None:
+        """The finished sweep's best trial, where its config.json is there (else None)."""
         if not self.is_finished:
             return None
         best = self.trial(str(self.final().extra.get("best_trial")))
-        return best.versions() if best.has_config else None
+        return best if best.has_config else None
 
     def settings(self) -> dict[str, Any]:
         """Every setting of the sweep's learner: its best trial's (or, when that is gone, the

@@ -64,7 +64,7 @@ def evaluate(
         normalizer=normalizer,
         env_kwargs=RunDir(run_dir).env_kwargs(),
     )
-    differ = versions_differ(RunDir(run_dir).config().get("versions"))
+    differ = versions_differ(RunDir(run_dir).versions())
     return {
         "env_id": final.env_id,
         "design": final.design,
