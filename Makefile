@@ -18,18 +18,20 @@ PIP_COMPILE := CUSTOM_COMPILE_COMMAND="make lock" $(VENV)/bin/pip-compile --quie
 # Python code checked by ruff (house style: ruff.toml).
 LINTED := gym_morph codesign baselines benchmarks tests setup.py
 
-# The demo: a short co-design run of the Hopper at the `small` preset (under 3 minutes on 2 cores,
-# install included), then its pictures: the gait's filmstrip and the design's evolution.
+# The demo: a short co-design run of the Hopper at the `small` preset that starts from the
+# universal policy shipped in the package (codesign/policies, `make policy`), then its pictures:
+# the gait's filmstrip and the design's evolution. Under 3 minutes on 2 cores after the install;
+# its five seeds: results/demo/README.md.
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
-DEMO_ARGS ?= --preset small --timesteps 400000 --seed 0 --eval-episodes 20 \
-	--stochastic-eval-episodes 10
+DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
+	--eval-episodes 20 --stochastic-eval-episodes 10
 # `make test`: every test, on one worker per core (pytest-xdist), the slowest ten named at the end;
 # the tests of a group (xdist_group: the Warp engine's, which compile kernels) share a worker.
 TEST_ARGS ?= -n auto --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 
-.PHONY: demo tour test check lint fix bench lock clean
+.PHONY: demo policy tour test check lint fix bench lock clean
 
 # The package and what it runs on (all `make demo` needs), at the lock's versions ...
 $(VENV)/.installed: setup.py $(LOCK)
@@ -59,6 +61,13 @@ lock:
 demo: $(VENV)/.installed
 	$(PY) -m codesign.cli train MorphHopper-v1 --out $(DEMO_OUT) --pictures $(DEMO_ARGS)
 	mkdir -p runs && ln -sfn $(abspath $(DEMO_OUT)) runs/demo  # the notebook's default RUN_DIR
+
+# `make policy`: the universal policy that the demo starts from (codesign/policies), trained again
+# by its committed command (about 10 min on 2 cores; a killed one continues) and shipped into the
+# package.
+POLICY_OUT ?= runs/universal-hopper
+policy: $(VENV)/.installed
+	$(PY) -m codesign.policies make MorphHopper-v1 --out $(POLICY_OUT)
 
 # `make tour`: no learning; every Morph env with random bodies and random actions.
 tour: $(VENV)/.installed

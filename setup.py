@@ -16,7 +16,11 @@ setup(
     packages=find_packages(
         include=["gym_morph", "gym_morph.*", "codesign", "codesign.*", "baselines", "baselines.*"]
     ),
-    package_data={"gym_morph": ["assets/*.xml"]},
+    package_data={
+        "gym_morph": ["assets/*.xml"],
+        # The universal policies (codesign/policies): a trimmed run directory per env.
+        "codesign": ["policies/*/config.json", "policies/*/checkpoint/*"],
+    },
     install_requires=[
         "gymnasium[mujoco]>=1.4,<2",
         "mujoco>=4.0,<5",

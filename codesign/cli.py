@@ -4,7 +4,8 @@
 
     codesign train ENV_ID --timesteps 2e6 --seed 0 --out runs/NAME
                    [--preset default|small|paper] [--vec auto|batch|dummy|subproc] [--resume]
-                   [--env-kwargs JSON] [--pictures] [--n-envs 8] [--prune-designs 100] ...
+                   [--env-kwargs JSON] [--pictures] [--start-from RUN_DIR|universal]
+                   [--n-envs 8] [--prune-designs 100] ...
     codesign rank ENV_ID --timesteps 1e6 --seed 0 --out runs/NAME [--resume]
                   [--ranking default] [--shared 0.3] [--candidates 7] [--halving 0.4] ...
     codesign eval RUN_DIR --episodes 100 [--rewrite-final]
@@ -31,6 +32,7 @@ from tqdm import tqdm
 
 from codesign.envs import AUTO_VEC, DEFAULT_VEC, TORCH_THREADS, VECS
 from codesign.evaluation import EVAL_EPISODES
+from codesign.policies import UNIVERSAL
 from codesign.presets import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from codesign.ranking import RANKING_PRESETS, RankingConfig
 from codesign.rundir import RunDirError
@@ -237,6 +239,15 @@ def _parser() -> argparse.ArgumentParser:
         help="when the run ends, write the gait's filmstrip (gait.png) and the design's "
         "evolution (design_evolution.png) into the run directory",
     )
+    t.add_argument(
+        "--start-from",
+        metavar="RUN_DIR",
+        default=None,
+        help="start the learner from this run's checkpoint (its policy, optimizer and "
+        f"observation statistics; the design distribution starts anew), or '{UNIVERSAL}': the "
+        "universal policy shipped for the env (python -m codesign.policies list). Its learner "
+        "settings must be this run's (default: a new learner)",
+    )
     add_env_kwargs_argument(t)
     add_preset_arguments(t)
     k = sub.add_parser(
@@ -397,6 +408,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             resume=args.resume,
             checkpoint_every=args.checkpoint_every,
             env_kwargs=args.env_kwargs,
+            start_from=args.start_from,
             **preset_overrides(args),
         )
     except ValueError as err:

@@ -47,7 +47,7 @@ from codesign.envs import (
 from codesign.episodes import EpisodeLog
 from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, EvalEnv, protocol_scores
 from codesign.fixed_design import FixedDesign
-from codesign.presets import Preset, resolve_settings
+from codesign.presets import LEARNER_FIELDS, Preset, resolve_settings
 from codesign.record import RunResult, make_result
 from codesign.rundir import EPISODES, RunDir, RunDirError, read_json, write_json_atomic
 from gym_morph import DesignSpace
@@ -297,6 +297,17 @@ def _check_init(init: RunDir, env_id: str, settings: Preset) -> None:
         raise ValueError(
             f"init={init.path!r} trained algo={algo!r}; a run that starts from it must use the "
             f"same learner, not algo={settings.algo!r}"
+        )
+    # The loaded learner keeps its own hyperparameters and network: the run's must be those.
+    theirs = resolve_settings(config["preset"])
+    differ = [f for f in LEARNER_FIELDS if getattr(theirs, f) != getattr(settings, f)]
+    if differ:
+        shown = ", ".join(
+            f"{f}={getattr(theirs, f)!r} (not {getattr(settings, f)!r})" for f in differ
+        )
+        raise ValueError(
+            f"init={init.path!r} trained its learner with other settings: {shown}; a run that "
+            "starts from it keeps its learner's, so give the same (its config.json's preset)"
         )
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from codesign import lifecycle
+from codesign import lifecycle, policies
 from codesign.callback import DesignCallback
 from codesign.envs import DEFAULT_VEC, TORCH_THREADS
 from codesign.evaluation import EVAL_ENVS
@@ -36,6 +36,7 @@ def train(
     command: list[str] | None = None,
     torch_threads: int | None = TORCH_THREADS,
     env_kwargs: Mapping[str, Any] | None = None,
+    start_from: str | None = None,
     **overrides: Any,
 ) -> RunResult:
     """Run co-design on ``env_id`` for ``total_timesteps`` training steps.
@@ -64,6 +65,10 @@ def train(
         env_kwargs: Keywords of every env of the run (training, pruning, histograms, the final
             score), such as ``{"healthy_reward": 0.5}``; recorded in ``config.json``. A resumed
             run keeps its own (None), and refuses others.
+        start_from: A run directory whose checkpoint the learner starts from (its policy,
+            optimizer state and observation statistics; the design distribution starts anew),
+            or ``"universal"``: the policy shipped for ``env_id`` (:mod:`codesign.policies`).
+            Its learner settings must be the run's. None: a new learner.
         **overrides: Any :class:`Preset` field (``schedule={"warmup": 0.2}``, ``prune_designs=20``;
             ``design_learning="null"``, or any registered design learner's name).
 
@@ -78,7 +83,7 @@ def train(
     setup = prepare(
         env_id, total_timesteps, seed=seed, out=out, preset=preset, n_envs=n_envs, vec=vec,
         resume=resume, checkpoint_every=checkpoint_every, eval_envs=eval_envs,
-        env_kwargs=env_kwargs, **overrides,
+        env_kwargs=env_kwargs, start_from=start_from, **overrides,
     )  # fmt: skip
     return lifecycle.run(setup, command, callbacks=callbacks, torch_threads=torch_threads)
 
@@ -96,6 +101,7 @@ def prepare(
     checkpoint_every: int | None = None,
     eval_envs: int = EVAL_ENVS,
     env_kwargs: Mapping[str, Any] | None = None,
+    start_from: str | None = None,
     **overrides: Any,
 ) -> lifecycle.Setup:
     """:func:`train`'s checks, all of them, and nothing run or written: the
@@ -105,8 +111,14 @@ def prepare(
     Raises:
         ValueError: As :func:`train`, before training.
     """
+    if start_from is not None and resume:
+        raise ValueError(
+            "a resumed run continues from its own checkpoint; drop --start-from (start_from)"
+        )
+    init = None if start_from is None else policies.resolve(start_from, env_id)
     return lifecycle.resolve(
         env_id, total_timesteps, seed=seed, out=out, preset=preset,
         overrides={**overrides, "n_envs": n_envs}, vec=vec, resume=resume,
         checkpoint_every=checkpoint_every, eval_envs=eval_envs, env_kwargs=env_kwargs,
+        init=init,
     )  # fmt: skip
