@@ -1,4 +1,5 @@
-"""Fixtures shared across test modules: one tiny co-design run of the Hopper, made once."""
+"""Fixtures shared across test modules: one tiny co-design run of the Hopper, made once; and
+the rule that a test using a fixture that trains is heavy (`make check` leaves it out)."""
 
 import pytest
 
@@ -39,3 +40,26 @@ def hopper_run(tmp_path_factory):
         + HOPPER_FLAGS
     )
     return code, out
+
+
+#: The fixtures that train a run (a few seconds to tens of seconds each, once per module or
+#: session): a test that uses one trains, so it is ``heavy`` wherever it is and whatever it
+#: checks. Add a new training fixture's name here.
+TRAINING_FIXTURES = frozenset(
+    {
+        "hopper_run",  # tests/conftest.py
+        "toy_run",  # tests/codesign: test_callback, test_episodes, test_reevaluation; baselines
+        "default_run",  # tests/codesign/test_plots.py, tests/notebooks
+        "baseline_runs",  # tests/baselines/conftest.py
+        "toy_codesign_run",  # tests/baselines/conftest.py
+        "cem_run",  # tests/codesign/test_design_learner.py
+        "ranked",  # tests/codesign/test_ranking.py
+    }
+)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m selects by marker
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if TRAINING_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.heavy)

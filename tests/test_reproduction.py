@@ -30,6 +30,7 @@ def _differences(got, want, path=""):
     return [] if got == want else [f"{path}: {want!r} became {got!r}"]
 
 
+@pytest.mark.heavy
 @pytest.mark.xdist_group("reproduction")
 def test_every_method_reproduces_its_records_bit_for_bit(tmp_path):
     with open(EXPECTED) as f:

@@ -125,6 +125,7 @@ def test_a_study_refuses_another_spec_and_a_second_process(tmp_path):
         run_study(spec, str(not_a_study), SerialExecutor(), study_fns.constructed_run)
 
 
+@pytest.mark.heavy
 def test_the_null_and_frozen_controls_are_methods_of_a_study(tmp_path):
     controls = TINY.split("[methods.codesign]")[0] + (
         "[methods.codesign]\nseeds = [0]\n[methods.null]\nseeds = [0]\n"

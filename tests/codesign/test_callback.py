@@ -279,6 +279,7 @@ def phase_changes(out):
     return {e: [h for h in history if h["event"] == e] for e in ("design", "prune", "finetune")}
 
 
+@pytest.mark.heavy
 def test_a_clock_schedule_records_the_start_of_its_design_phase(tmp_path):
     _, cd = train(str(tmp_path / "run"))
     (start,) = phase_changes(tmp_path / "run")["design"]
@@ -288,6 +289,7 @@ def test_a_clock_schedule_records_the_start_of_its_design_phase(tmp_path):
     assert cd.design_start == start["timesteps"]
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize(
     "level, reason, start",
     [(0.5, "gate", 0.1), (0.9, "deadline", 0.25)],
@@ -320,6 +322,7 @@ def test_a_gate_needs_an_episode_limit_and_says_so_before_training(tmp_path):
         train(str(tmp_path / "run"), schedule=schedule)
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("interrupt", [3000, 6500])
 def test_a_gated_run_resumes_with_its_design_start(tmp_path, interrupt):
     # Interrupted with the gate still closed (3000) or after the deadline opened it (6500).
@@ -338,6 +341,7 @@ def test_a_gated_run_resumes_with_its_design_start(tmp_path, interrupt):
         assert (fraction + delay) * T <= h["timesteps"] < (fraction + delay) * T + rollout
 
 
+@pytest.mark.heavy
 def test_the_controls_keep_the_run_but_the_design_signal(tmp_path):
     runs = {}
     for learning in ("reinforce", "null", "frozen"):
@@ -366,6 +370,7 @@ def test_the_controls_keep_the_run_but_the_design_signal(tmp_path):
     ]  # fmt: skip
 
 
+@pytest.mark.heavy
 def test_the_null_control_resumes_with_its_permutations(tmp_path):
     out = str(tmp_path / "run")
     with pytest.raises(KeyboardInterrupt):

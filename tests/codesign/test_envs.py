@@ -125,6 +125,7 @@ def test_directories_of_older_versions_mean_no_env_kwargs(tmp_path):
     assert check_design_env("MorphHopper-v1", {"healthy_reward": 0.5}).dim == 8
 
 
+@pytest.mark.heavy
 @pytest.mark.xdist_group("warp")  # on the worker that has compiled Warp's kernels
 @pytest.mark.skipif(not warp_available(), reason='needs pip install "gym-morph[warp]"')
 def test_warp_is_the_batch_on_mujoco_warp():

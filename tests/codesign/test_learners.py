@@ -171,6 +171,7 @@ def test_pruning_resets_every_optimizer_of_the_learner():
     assert reset_learner_optimizers(sac) == 3 and reset_learner_optimizers(ppo) == 1
 
 
+@pytest.mark.heavy
 @pytest.mark.skipif(not SBX, reason="SBX is the optional extra gym-morph[sbx]")
 def test_pruning_resets_the_optax_states_of_an_sbx_learner():
     import jax

@@ -48,6 +48,7 @@ def test_an_env_without_a_shipped_policy_is_refused_with_those_that_have_one():
         policies.command("MorphAnt-v1", "runs/x")
 
 
+@pytest.mark.heavy
 def test_a_run_starts_from_the_shipped_policy(tmp_path):
     seen = {}
 

@@ -206,6 +206,7 @@ def test_returns_over_long_horizons_are_those_of_mujoco(env_id):
     assert stats.ks_2samp(a, b).pvalue > 0.01
 
 
+@pytest.mark.heavy
 @needs_warp
 def test_the_same_seed_gives_the_same_run():
     runs = []
@@ -222,6 +223,7 @@ def test_the_same_seed_gives_the_same_run():
     np.testing.assert_array_equal(*runs)
 
 
+@pytest.mark.heavy
 @needs_warp
 def test_a_diverging_simulation_ends_its_own_episode_only():
     venv = MorphVecEnv("MorphHopper-v1", 3, seed=0, engine="warp", device="cpu")
