@@ -25,9 +25,12 @@ LINTED := gym_morph codesign baselines benchmarks tests setup.py
 DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
 	--eval-episodes 20 --stochastic-eval-episodes 10
-# `make test`: every test, on one worker per core (pytest-xdist), the slowest ten named at the end;
-# the tests of a group (xdist_group: the Warp engine's, which compile kernels) share a worker.
-TEST_ARGS ?= -n auto --dist loadgroup --durations=10
+# `make test`: every test on pytest-xdist's workers, one per core and one more (a worker waiting
+# on a subprocess, Ray or the disk leaves its core to the others: 1.72 of 2 cores were busy with
+# one per core), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
+# engine's, which compile kernels) share a worker.
+TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
+TEST_ARGS ?= -n $(TEST_WORKERS) --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 

@@ -54,12 +54,8 @@ ALGOS = [
     )
     for algo in sorted(LEARNERS)
 ]
-#: On the Morph Hopper through the CLI, one SBX learner stands for the three (they share SBX's
-#: base class; each costs 30-60 s of JIT compilation on a CPU).
-CLI_ALGOS = [p for p in ALGOS if LEARNERS[p.values[0]].extra is None or p.values[0] == "sbx_tqc"]
-#: Through a checkpoint and a resume: every learner, and of SBX's three (which share SBX's base
-#: class, and cost 20-40 s of JIT compilation each here) sbx_sac; sbx_tqc runs through the CLI
-#: on the Morph Hopper below.
+#: Through a checkpoint and a resume on the Morph Hopper: every learner, and of SBX's three
+#: (which share SBX's base class, and cost 20-40 s of JIT compilation each here) sbx_sac.
 RESUME_ALGOS = [p for p in ALGOS if p.values[0] not in ("sbx_tqc", "sbx_crossq")]
 #: The toy settings without PPO's own fields (the other learners take theirs from algo_kwargs).
 CODESIGN = {k: v for k, v in TOY.items() if k not in ("n_steps", "batch_size", "n_epochs")}
@@ -73,12 +69,16 @@ def settings(algo, **more):
 
 @pytest.mark.heavy
 @pytest.mark.parametrize("algo", RESUME_ALGOS)
-def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(algo, tmp_path):
-    out = str(tmp_path / "run")
-    total = 8192
+def test_every_learner_runs_codesign_on_the_morph_hopper_through_a_kill_and_a_resume(
+    algo, tmp_path, capsys
+):
+    # One run per learner checks what two did (co-design on the Morph Hopper through the CLI;
+    # a checkpoint, a kill and a resume to the same total): killed past 5000 steps, then
+    # resumed and re-evaluated through the CLI.
+    env_id, out, total = "MorphHopper-v1", str(tmp_path / "hop"), 8192
     with pytest.raises(KeyboardInterrupt):
         codesign.train(
-            ENV_ID, total, out=out, checkpoint_every=1024, callbacks=lambda cd: [Interrupt(5000)],
+            env_id, total, out=out, checkpoint_every=1024, callbacks=lambda cd: [Interrupt(5000)],
             **settings(algo, histogram_every=0),
         )  # fmt: skip
     run = RunDir(out)
@@ -87,10 +87,11 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
     assert 0 < saved <= 5000
     off_policy = not LEARNERS[algo].on_policy
     assert os.path.exists(os.path.join(run.checkpoint_dir, "replay_buffer.pkl")) == off_policy
-    model, venv, _ = load_checkpoint(run, make_vec_env(ENV_ID, 4, vec="dummy"))
+    model, venv, _ = load_checkpoint(run, make_vec_env(env_id, TOY["n_envs"], vec="dummy"))
     assert type(model).__name__ == LEARNERS[algo].class_name
     # The design part of the observation stays raw for every learner.
-    assert isinstance(venv, DesignVecNormalize) and venv.design_dim == SPACE.dim
+    space = check_design_env(env_id)
+    assert isinstance(venv, DesignVecNormalize) and venv.design_dim == space.dim
     if off_policy:
         # The buffer came back with every transition until the checkpoint, and those of the
         # interrupted rollout (less than one rollout of train_freq steps per env: kept, they
@@ -99,28 +100,14 @@ def test_every_learner_runs_codesign_checkpoints_and_resumes_to_the_same_total(a
         assert 0 <= extra < TOY["n_envs"] * TINY[algo]["train_freq"]
     venv.close()
 
-    result = codesign.train(ENV_ID, total, out=out, resume=True)
-    assert result.timesteps_train >= total
+    args = ["train", env_id, "--timesteps", str(total), "--out", out, "--resume"]
+    assert cli.main(args) == 0, capsys.readouterr().err
+    final = run.final()
+    assert final.method == "codesign" and final.timesteps_train >= total
+    assert np.isfinite(final.return_mean) and final.timesteps_eval > 0
     assert run.config()["preset"]["algo"] == algo
     events = {h["event"] for h in run.records(DESIGN_HISTORY)}
     assert {"init", "update", "prune", "finetune"} <= events
-    assert run.final() == result
-
-
-@pytest.mark.heavy
-@pytest.mark.parametrize("algo", CLI_ALGOS)
-def test_every_learner_runs_codesign_on_the_morph_hopper(algo, tmp_path, hopper_flags, capsys):
-    flags = [f for f in hopper_flags]
-    if algo != "ppo":  # PPO's own sizes are its flags; the others take algo-kwargs
-        i = flags.index("--n-steps")
-        del flags[i : i + 4]
-    out = str(tmp_path / "hop")
-    args = ["train", "MorphHopper-v1", "--timesteps", "5120", "--out", out, "--algo", algo]
-    args += ["--algo-kwargs", json.dumps(TINY[algo])] + flags
-    assert cli.main(args) == 0, capsys.readouterr().err
-    final = RunDir(out).final()
-    assert final.method == "codesign" and final.timesteps_train >= 5120
-    assert np.isfinite(final.return_mean) and final.timesteps_eval > 0
     assert cli.main(["eval", out, "--episodes", "1"]) == 0
 
 

@@ -141,8 +141,8 @@ def test_a_stage_starts_from_the_policy_it_is_given(ranked, tmp_path):
     shared = os.path.join(ranked, "shared")
     setup = lifecycle.resolve(
         ENV_ID, 128, seed=1, out=str(tmp_path / "s"), preset="small", overrides={"n_envs": 2,
-        "n_steps": 32, "batch_size": 64}, vec="dummy", resume=False, checkpoint_every=None,
-        eval_envs=2, method="ranking", design=[0.3, 0.7], init=shared,
+        "n_steps": 32, "batch_size": 64, "n_epochs": 1}, vec="dummy", resume=False,
+        checkpoint_every=None, eval_envs=2, method="ranking", design=[0.3, 0.7], init=shared,
     )  # fmt: skip
     model = lifecycle._build(setup, None, FixedDesign(setup.design), ())
     try:
@@ -158,6 +158,12 @@ def test_a_stage_starts_from_the_policy_it_is_given(ranked, tmp_path):
         lifecycle.resolve(
             ENV_ID, 4096, seed=1, out=None, preset="small", overrides={}, vec="dummy",
             resume=False, checkpoint_every=None, eval_envs=2, method="x", init=str(tmp_path),
+        )  # fmt: skip
+    with pytest.raises(ValueError, match=r"other settings: n_epochs=1 \(not 10\)"):
+        lifecycle.resolve(
+            ENV_ID, 4096, seed=1, out=None, preset="small", overrides={"n_envs": 2,
+            "n_steps": 32, "batch_size": 64}, vec="dummy", resume=False, checkpoint_every=None,
+            eval_envs=2, method="x", init=shared,
         )  # fmt: skip
     with pytest.raises(ValueError, match="same learner"):
         lifecycle.resolve(
