@@ -26,12 +26,13 @@ DEMO_OUT ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
 	--eval-episodes 20 --stochastic-eval-episodes 10
 # `make test`: every test on pytest-xdist's workers, one per core and one more (a worker waiting
-# on a subprocess, Ray or the disk leaves its core to the others: 1.72 of 2 cores were busy with
-# one per core), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
-# engine's, which compile kernels) share a worker.
+# on a subprocess, Ray or the disk leaves its core to the others; with one per core 1.72 of 2
+# cores were busy), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
+# engine's, which compile kernels) share a worker. On a fresh clone on 2 cores, install included:
+# 9 min 30 s (7 min 45 s of tests).
 TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 TEST_ARGS ?= -n $(TEST_WORKERS) --dist loadgroup --durations=10
-# `make check`: the fast subset of the tests for the edit loop (under 90 s on 2 cores).
+# `make check`: the fast subset of the tests for the edit loop, none that trains (50 s on 2 cores).
 CHECK_ARGS ?= -m "not heavy and not slow"
 
 .PHONY: demo policy tour test check lint fix bench lock clean
