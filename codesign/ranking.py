@@ -59,15 +59,13 @@ from codesign.envs import (
 from codesign.evaluation import EVAL_ENVS
 from codesign.presets import DEFAULT_PRESET, Preset, Schedule, resolve_settings
 from codesign.record import RunResult, make_result
-from codesign.rundir import CHECKPOINT, RunDir, RunDirError, write_json_atomic
+from codesign.rundir import CHECKPOINT, RANKING, RunDir, RunDirError, write_json_atomic
 
 #: The method its runs record.
 METHOD = "ranking"
 #: The mixture learners a shared phase may use (their checkpoints hold the mixture).
 SHARED_LEARNINGS = ("frozen", "reinforce", "null")
-#: The record of the rounds in a ranking run's directory.
-RANKING = "ranking.json"
-#: The stages' directories.
+#: The stages' directories (the record of the rounds is :data:`codesign.rundir.RANKING`).
 SHARED, FINAL = "shared", "final"
 
 

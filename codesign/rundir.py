@@ -12,6 +12,7 @@ A run directory (``codesign train``, a baseline's trial, a retrain) holds plain 
     checkpoint/            the latest checkpoint, replaced atomically (codesign.checkpoint)
     final.json             the result (codesign.record.RunResult): design, return, steps used
     failed.json            (a trial or a study's run that raised) what it raised
+    ranking.json           (a ranking run) its candidate bodies, their round scores, the winner
     gait.mp4, gait.png, design_evolution.png
                            pictures (``codesign render``, the demo)
 
@@ -45,12 +46,14 @@ STATE = "state.json"
 TORCH_RNG = "torch_rng.pt"
 REPLAY_BUFFER = "replay_buffer.pkl"
 FAILED = "failed.json"
+#: A ranking run's candidates, their round scores and the winner (:mod:`codesign.ranking`).
+RANKING = "ranking.json"
 GAIT_VIDEO = "gait.mp4"
 GAIT_FILMSTRIP = "gait.png"
 DESIGN_EVOLUTION = "design_evolution.png"
 #: The small files that record what a run was and found (no policies, logs or curves): what a
 #: committed study keeps of each run.
-RECORD_FILES = (CONFIG, FINAL, FAILED)
+RECORD_FILES = (CONFIG, FINAL, FAILED, RANKING)
 
 
 class RunDirError(ValueError):

@@ -224,6 +224,15 @@ def test_the_ranking_learner_runs_through_baselines_study_run(tmp_path, capsys):
     with open(os.path.join(out, "summary.md")) as f:
         summary = f.read()
     assert "successive halving" in summary and "ranking against default" in summary
+    # The export keeps a ranking run's candidates and round scores (what section 3's rank
+    # correlations are computed from on another machine), and no stage directory.
+    export = str(tmp_path / "export")
+    assert cli.main(["study", "report", out, "--export", export]) == 0
+    kept = os.path.join(export, study_fns.name("ranking", 0))
+    with open(os.path.join(kept, "ranking.json")) as f:
+        ranks = json.load(f)
+    assert ranks["winner"] in ranks["candidates"] and ranks["rounds"][0]["scores"]
+    assert not os.path.exists(os.path.join(kept, "shared"))
 
 
 def test_a_runner_s_options_are_checked_with_the_spec(tmp_path):
