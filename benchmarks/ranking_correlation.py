@@ -19,6 +19,10 @@ Usage::
     python benchmarks/ranking_correlation.py \\
         --runs runs/ranking/a-frozen/MorphHopper-v1__ranking__s* --alone runs/alone/* \\
         --out results/ranking/correlation.json
+
+The zero-shot scores need each run's ``shared/checkpoint``, which a committed export does not
+keep: ``--out`` them while the run directories are there, then give that file as ``--rows`` on
+any machine (with ``--alone`` runs as they finish).
 """
 
 from __future__ import annotations
@@ -64,7 +68,8 @@ def candidates(run_dir: str) -> list[dict]:
             env_kwargs=config.get("env_kwargs") or {},
         )  # fmt: skip
         out.append({
-            "run": run_dir, "env_id": config["env_id"], "seed": config["seed"], "candidate": name,
+            "run": os.path.basename(os.path.normpath(run_dir)), "env_id": config["env_id"],
+            "seed": config["seed"], "candidate": name,
             "design": design, "zero_shot": zero["return_mean"],
             "round0": ranking["rounds"][0]["scores"].get(name) if ranking["rounds"] else None,
             "winner": ranking.get("winner") == name,
@@ -83,12 +88,23 @@ def alone_returns(run_dirs: list[str]) -> dict[tuple, list[float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", nargs="+", required=True, help="finished ranking runs")
+    parser.add_argument("--runs", nargs="*", default=[], help="finished ranking runs")
+    parser.add_argument(
+        "--rows", default=None,
+        help="the rows an earlier --out wrote, in place of (or beside) --runs: their zero-shot "
+        "scores were evaluated from shared/checkpoint, which a committed export does not keep",
+    )  # fmt: skip
     parser.add_argument("--alone", nargs="*", default=[], help="finished fixed-design runs")
     parser.add_argument("--timesteps", default="1e6", help="T of the alone runs to suggest")
     parser.add_argument("--out", default=None, help="write every row to this JSON file")
     args = parser.parse_args()
-    rows = [row for run in args.runs for row in candidates(run)]
+    if not args.runs and args.rows is None:
+        parser.error("give --runs (finished ranking runs with their shared/ stage) or --rows")
+    rows = []
+    if args.rows is not None:
+        with open(args.rows) as f:
+            rows = json.load(f)
+    rows += [row for run in args.runs for row in candidates(run)]
     alone = alone_returns(args.alone)
     for row in rows:
         returns = alone.get((row["env_id"], _key(row["design"])))
