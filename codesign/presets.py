@@ -495,17 +495,19 @@ DESIGN_FIELDS = (
 )
 
 
-#: The preset a run uses unless told otherwise.
 #: The fields of a :class:`Preset` that make its learner: its class, hyperparameters, network
-#: and observation statistics. A run that starts from another's checkpoint (``init``) keeps the
-#: learner it loads, so these must be the same in both.
-LEARNER_FIELDS: tuple[str, ...] = (
-    "algo", "algo_kwargs", "n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate",
-    "lr_decay", "clip_range", "clip_decay", "clip_range_vf", "ent_coef", "vf_coef", "gamma",
-    "gae_lambda", "max_grad_norm", "adam_betas", "adam_eps", "adam_fused", "net_arch",
-    "log_std_init", "clip_obs", "norm_reward",
-)  # fmt: skip
+#: and observation statistics (every field but the design learning's, the final score's, the
+#: name and a checkpoint option). A run that starts from another's checkpoint (``init``) keeps
+#: the learner it loads, so these must be the same in both.
+LEARNER_FIELDS: tuple[str, ...] = tuple(
+    f.name
+    for f in dataclasses.fields(Preset)
+    if f.name not in DESIGN_FIELDS
+    and f.name not in ("name", "save_replay_buffer")
+    and not f.name.startswith(("eval_", "stochastic_eval_"))
+)
 
+#: The preset a run uses unless told otherwise.
 DEFAULT_PRESET = "default"
 
 PRESETS: dict[str, Preset] = {
