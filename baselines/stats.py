@@ -9,7 +9,9 @@ directly:
   resampled on its own) and Welch's t-interval beside it, a one-sided Welch t-test and a
   one-sided Mann-Whitney U test, both asking whether the first method is better, and the power
   the seeds gave the Welch test (:func:`welch_power`);
-- :func:`holm`: Holm's step-down correction of a family of p-values.
+- :func:`holm`: Holm's step-down correction of a family of p-values;
+- :func:`rank_correlation`: Spearman's rank correlation of two scores of the same items, with a
+  permutation p-value (exact over every ordering up to :data:`EXACT_PERMUTATIONS`).
 
 Every bootstrap takes a seeded generator: the same numbers and seed give the same interval.
 The percentile method, not BCa: with 3-5 seeds BCa's acceleration estimate is unstable (and
@@ -21,6 +23,7 @@ tails), which is why Welch's t-interval stands beside it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -38,6 +41,9 @@ BOOTSTRAP_SEED = 0
 POWER_EFFECT = 0.2
 #: The one-sided level of that power.
 POWER_ALPHA = 0.05
+#: :func:`rank_correlation` enumerates every ordering up to this many (9! = 362,880), and draws
+#: this many at random above it.
+EXACT_PERMUTATIONS = 362_880
 
 
 @dataclass(frozen=True)
@@ -213,3 +219,63 @@ def holm(pvalues: Sequence[float | None]) -> list[float | None]:
         running = max(running, min(1.0, (m - rank) * float(p)))
         adjusted[i] = running
     return adjusted
+
+
+@dataclass(frozen=True)
+class RankCorrelation:
+    """Spearman's rank correlation of two scores of the same ``n`` items.
+
+    Attributes:
+        n: Items.
+        rho: Spearman's rho (ties get their average rank).
+        p: Two-sided permutation p-value of "no association": the share of pairings of the two
+            scores whose rho is at least as far from 0. Exact (every ordering) when
+            ``n! <= EXACT_PERMUTATIONS``, else from that many random orderings.
+        exact: Whether ``p`` enumerated every ordering.
+    """
+
+    n: int
+    rho: float
+    p: float
+    exact: bool
+
+
+def rank_correlation(
+    x: Sequence[float], y: Sequence[float], rng: np.random.Generator | int = BOOTSTRAP_SEED
+) -> RankCorrelation:
+    """Spearman's rho of ``x`` against ``y`` and its permutation p-value.
+
+    With the handful of items a study trains (8 bodies, say), the t-approximation that
+    ``scipy.stats.spearmanr`` gives its p-value is rough; the permutation test is exact there.
+
+    Raises:
+        ValueError: If ``x`` and ``y`` differ in length, have fewer than 3 items, or either is
+            constant (rho is then undefined).
+    """
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(
+            f"rank_correlation needs two scores of the same items: {a.shape} and {b.shape}"
+        )
+    if a.size < 3:
+        raise ValueError(f"rank_correlation needs at least 3 items, got {a.size}")
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        raise ValueError("rank_correlation is undefined when either score is constant")
+    ra, rb = stats.rankdata(a), stats.rankdata(b)
+
+    db = rb - rb.mean()
+
+    def rho(u: np.ndarray, axis: int = -1) -> np.ndarray:
+        # Pearson's r of ranks, over the batch of orderings of x that scipy passes; y stays put,
+        # so the orderings are n!, not n! squared.
+        du = u - u.mean(axis=axis, keepdims=True)
+        return (du * db).sum(axis=axis) / np.sqrt((du**2).sum(axis=axis) * (db**2).sum())
+
+    exact = bool(math.factorial(a.size) <= EXACT_PERMUTATIONS)
+    result = stats.permutation_test(
+        (ra,), rho, permutation_type="pairings", vectorized=True,
+        n_resamples=np.inf if exact else EXACT_PERMUTATIONS, rng=rng,
+    )  # fmt: skip
+    return RankCorrelation(
+        n=int(a.size), rho=float(result.statistic), p=float(result.pvalue), exact=exact
+    )

@@ -11,8 +11,12 @@ runs) it puts three numbers side by side:
   fixed-design runs, ``baselines default --design``, matched to a candidate by its body).
 
 Per env it prints the table and Spearman's rank correlation of ``zero-shot`` and of
-``round 0`` with ``alone`` over the bodies that have all three (with the candidates of every
-run given pooled), and the commands that would train the bodies that have no ``alone`` run yet.
+``round 0`` with ``alone`` (:func:`baselines.stats.rank_correlation`, with its permutation
+p-value): within each run whose candidates all have an ``alone`` run (the learner compares
+bodies only within a run), and pooled over every candidate that has one (descriptive: it mixes
+runs' policies, and counts the default body once per run). Beside them, the seed noise of one
+``alone`` run, from the bodies trained alone on several seeds, and the commands that would
+train the bodies that have no ``alone`` run yet.
 
 Usage::
 
@@ -32,8 +36,8 @@ import json
 import os
 
 import numpy as np
-from scipy import stats
 
+from baselines import stats
 from codesign.checkpoint import load_policy
 from codesign.evaluation import DESIGN_EVAL_SEED_OFFSET, selection_scores
 from codesign.presets import resolve_settings
@@ -79,11 +83,14 @@ def candidates(run_dir: str) -> list[dict]:
 
 def alone_returns(run_dirs: list[str]) -> dict[tuple, list[float]]:
     """Final returns of finished fixed-design runs (or sweeps of one trial), by env and body."""
-    out: dict[tuple, list[float]] = {}
+    by_seed: dict[tuple, dict[int, float]] = {}
     for path in run_dirs:
         final = RunDir(path).final()
-        out.setdefault((final.env_id, _key(final.design)), []).append(float(final.return_mean))
-    return out
+        # A retrain of a winner that is the default body, at a seed the default runs have too,
+        # is the same run again (training is deterministic per seed): it counts once.
+        seeds = by_seed.setdefault((final.env_id, _key(final.design)), {})
+        seeds[int(final.seed)] = float(final.return_mean)
+    return {key: list(seeds.values()) for key, seeds in by_seed.items()}
 
 
 def main() -> None:
@@ -121,12 +128,27 @@ def main() -> None:
             print(f"  s{r['seed']:>3} {r['candidate']:>5} {r['zero_shot']:10.1f} {round0:>9} "
                   f"{alone_text:>9}{mark}")  # fmt: skip
         full = [r for r in mine if r["alone"] is not None and r["round0"] is not None]
-        if len(full) >= 3:
-            truth = [r["alone"] for r in full]
+        groups = [(f"run s{seed}", [r for r in full if r["seed"] == seed])
+                  for seed in sorted({r["seed"] for r in full})]  # fmt: skip
+        groups.append(("pooled, every run's candidates", full))
+        for where, group in groups:
+            bodies = len({_key(r["design"]) for r in group})
+            if len(group) < 3 or (where.startswith("run") and len(group) < len(
+                    [r for r in mine if r["seed"] == group[0]["seed"]])):  # fmt: skip
+                continue  # a run is reported once each of its candidates has an alone run
+            truth = [r["alone"] for r in group]
             for label, key in (("zero-shot", "zero_shot"), ("round 0", "round0")):
-                rho, p = stats.spearmanr([r[key] for r in full], truth)
-                print(f"  Spearman of {label} with alone over {len(full)} bodies: "
-                      f"{rho:.2f} (p = {p:.3f})")  # fmt: skip
+                c = stats.rank_correlation([r[key] for r in group], truth)
+                kind = "exact" if c.exact else "sampled"
+                print(f"  {where}: Spearman of {label} with alone over {c.n} candidates "
+                      f"({bodies} bodies): {c.rho:+.2f} "
+                      f"(permutation p = {c.p:.3f}, {kind})")  # fmt: skip
+        repeated = {k: v for k, v in alone.items() if k[0] == env and len(v) >= 2}
+        for (_, body), returns in repeated.items():
+            names = sorted({r["candidate"] for r in mine if _key(r["design"]) == body})
+            print(f"  seed noise: body {'/'.join(names)} alone over {len(returns)} seeds: "
+                  f"{np.mean(returns):.1f} +- {np.std(returns, ddof=1):.1f} "
+                  "(the sd of one run)")  # fmt: skip
         missing = {_key(r["design"]): r for r in mine if r["alone"] is None}
         for r in missing.values():
             body = ",".join(f"{k}={v!r}" for k, v in r["design"].items())

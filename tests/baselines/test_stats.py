@@ -36,3 +36,29 @@ def test_the_t_interval_and_the_power_match_scipy_and_a_simulation():
     assert c.power == pytest.approx(np.mean(p < 0.05), abs=0.015)
     assert stats.welch_power(10, 10, 1.0, 1.0, 1.0) > stats.welch_power(5, 5, 1.0, 1.0, 1.0)
     assert stats.welch_power(1, 5, 1.0, 1.0, 1.0) is None
+
+
+def test_rank_correlation_is_spearman_with_the_exact_permutation_p():
+    from itertools import permutations
+
+    x, y = [3.0, 1.0, 4.0, 1.5, 5.0, 9.0], [2.0, 7.0, 1.0, 8.0, 2.5, 8.5]
+    r = stats.rank_correlation(x, y)
+    assert r.exact and r.n == 6
+    assert r.rho == pytest.approx(scipy_stats.spearmanr(x, y).statistic)
+    # By hand: the share of the 720 orderings of x whose |rho| is at least the observed one.
+    null = [scipy_stats.spearmanr(p, y).statistic for p in permutations(x)]
+    assert r.p == pytest.approx(np.mean(np.abs(null) >= abs(r.rho) - 1e-12))
+    # A perfect ranking of 8 is the most extreme of 8! orderings, with its mirror.
+    assert stats.rank_correlation(range(8), [v**2 for v in range(8)]).p == pytest.approx(2 / 40320)
+    # Above 9! orderings the p-value is drawn, and seeded.
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=11)
+    b = a + rng.normal(size=11)
+    big = stats.rank_correlation(a, b, rng=3)
+    assert not big.exact and big == stats.rank_correlation(a, b, rng=3)
+    assert big.p == pytest.approx(scipy_stats.spearmanr(a, b).pvalue, abs=0.02)
+    for bad, match in (([1.0, 2.0], "at least 3"), ([1.0, 1.0, 1.0], "constant")):
+        with pytest.raises(ValueError, match=match):
+            stats.rank_correlation(bad, [1.0, 2.0, 3.0][: len(bad)])
+    with pytest.raises(ValueError, match="same items"):
+        stats.rank_correlation([1.0, 2.0, 3.0], [1.0, 2.0])
