@@ -1,5 +1,6 @@
 """The lock (``make lock``: requirements/base.txt and dev.txt) satisfies setup.py's ranges, the
-demo's lock is the tests' lock cut down, and the reproduction records hold for its versions."""
+demo's lock is the tests' lock cut down, the reproduction records hold for its versions, and
+the open pre-registered study's frozen lock is the lock."""
 
 import ast
 import json
@@ -81,3 +82,19 @@ def test_a_record_s_versions_are_compared_with_the_lock():
     assert versions_differ(recorded, lock) == {"mujoco": ("4.1.0", "4.2.0")}
     assert versions_differ({"mujoco": "4.2.0"}, lock) == {}
     assert versions_differ(None, lock) is None and versions_differ(recorded, {}) is None
+
+
+def test_the_lock_is_the_one_the_open_pre_registered_study_froze():
+    # results/benchmark runs over several sessions and machines, each installing from the lock:
+    # a new version of any package a run imports would make its later runs another study than
+    # its earlier ones. Move the lock (`make lock UPGRADE=1`) only once that study has ended (its
+    # README says so), and this test with it.
+    with open(os.path.join(ROOT, "results", "benchmark", "versions.json")) as f:
+        frozen = {canonicalize_name(k): v for k, v in json.load(f).items()}
+    moved = {
+        name: (frozen.get(name), pinned)
+        for name, pinned in _pins("base.txt").items()
+        if frozen.get(name) != pinned
+    }  # fmt: skip
+    moved.update({name: (v, None) for name, v in frozen.items() if name not in _pins("base.txt")})
+    assert not moved, f"the lock moved from results/benchmark/versions.json: {moved}"

@@ -190,14 +190,15 @@ def test_a_preset_takes_a_gate_from_json_values():
     assert get_preset("default").schedule.gate is None  # the default keeps the clock
 
 
-#: The open pre-registered study, which froze the `default` preset when it was registered.
-CONFIRM = os.path.join(os.path.dirname(__file__), "..", "..", "results", "confirm")
+#: The open pre-registered study, which froze the `default` preset when it was registered (the
+#: v0 study, results/confirm, froze the same values and has ended).
+BENCHMARK = os.path.join(os.path.dirname(__file__), "..", "..", "results", "benchmark")
 
 
 def test_the_default_preset_is_the_one_the_open_pre_registered_study_froze():
-    # results/confirm runs `preset = "default"` over several sessions: a change of the preset's
+    # results/benchmark runs `preset = "default"` over several sessions: a change of the preset's
     # values would make its later runs another study than its earlier ones. Change the default
     # only once that study has ended (its README says so), and this test with it.
-    with open(os.path.join(CONFIRM, "preset.json"), encoding="utf-8") as f:
+    with open(os.path.join(BENCHMARK, "preset.json"), encoding="utf-8") as f:
         frozen = json.load(f)
     assert json.loads(json.dumps(get_preset("default").to_dict())) == frozen
