@@ -11,7 +11,7 @@
     baselines compare RUN_DIR... [--plot fig3.png]
     baselines study run SPEC.toml --out DIR [--executor local|ray] [--workers N] [--address A]
                         [--restore EXPORT] [--dry-run]
-    baselines study report DIR [--export RESULTS_DIR]
+    baselines study report DIR [--export RESULTS_DIR] [--against REFERENCE]
 
 The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
 ``codesign train``, made from the :class:`~codesign.presets.Preset` fields; the fixed-design
@@ -31,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines import study
+from baselines.against import against
 from baselines.compare import (
     comparisons_table,
     load_runs,
@@ -278,6 +279,15 @@ def _parser() -> argparse.ArgumentParser:
         help="then copy what a study keeps in git (spec, report, each run's config.json and "
         "final.json; no checkpoints or logs) to DIR",
     )
+    sp.add_argument(
+        "--against",
+        default=None,
+        metavar="REF",
+        help="also set the study's runs beside a committed reference, a study's export or a "
+        "folder of them (e.g. results/benchmark), with the same tests: each method against "
+        "each reference arm per env, Holm-corrected over the env's. Runs whose env version, T, "
+        "env keywords or evaluation differ from the reference's are left out, with the reason",
+    )
     return parser
 
 
@@ -418,12 +428,18 @@ def _study(args: argparse.Namespace, command: list[str]) -> int:
 
 
 def _study_report(args: argparse.Namespace) -> int:
+    beside = None
     try:
-        check_report(args.study_dir)
+        results = check_report(args.study_dir)
+        if args.against is not None:
+            beside = against(results, args.against)
     except ValueError as err:
         print(f"baselines study report: error: {err}", file=sys.stderr)
         return 2
-    written = write_report(args.study_dir)
+    if args.against is not None:
+        for name, why in beside.refused.items():
+            print(f"baselines study report: {name} left out of --against: {why}", file=sys.stderr)
+    written = write_report(args.study_dir, against=beside if args.against else None)
     print(f"report: {written.path}")
     if written.damaged:
         spec = os.path.join(args.study_dir, STUDY_SPEC)

@@ -28,6 +28,9 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
+from baselines.against import FIG_AGAINST, Against
+from baselines.against import against as against_reference
+from baselines.against import render as render_against
 from baselines.compare import (
     comparisons_table,
     duration,
@@ -564,8 +567,10 @@ def render_summary(
     numbers: dict[str, Any],
     figures: list[str],
     spaces: dict[str, Any] | None = None,
+    reference: list[str] | None = None,
 ) -> str:
-    """``summary.md``: the tables, what they show, the final designs (given the envs' design
+    """``summary.md``: the tables, what they show, the study beside a ``reference`` (the lines
+    of :func:`baselines.against.render`), the final designs (given the envs' design
     ``spaces``), the settings, the figures, the runs."""
     spec = results.spec
     lines = ["# Study: does co-design beat the baselines?", ""]
@@ -662,6 +667,7 @@ def render_summary(
         if _method(method).note:
             lines += ["", _method(method).note]
     lines += [""]
+    lines += reference or []
     if spaces is not None:
         lines += _design_lines(results, spaces)
     lines += _end_of_training_lines(results)
@@ -722,8 +728,12 @@ def check_report(out: str) -> StudyResults:
     return results
 
 
-def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
-    """Write ``summary.md`` and the figures of the study in ``out``.
+def write_report(
+    out: str, seed: int = stats.BOOTSTRAP_SEED, against: str | Against | None = None
+) -> Report:
+    """Write ``summary.md`` and the figures of the study in ``out``; with ``against`` (a
+    study's export or a folder of them, or what :func:`baselines.against.against` made of
+    one), its runs beside that reference's too.
 
     Works on a study in progress too: it reports the finished runs and lists the others. A run
     whose ``final.json`` is damaged is named in the report and left out of its numbers; the
@@ -732,11 +742,15 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
 
     Raises:
         RunDirError: If ``out`` is not a study directory.
-        ValueError: If no run has finished yet (or every finished one is damaged).
+        ValueError: If no run has finished yet (or every finished one is damaged), or
+            ``against`` holds no comparable run (before anything is written).
     """
     results = check_report(out)
     numbers = statistics(results, seed)
     study = StudyDir(out)
+    beside = against
+    if isinstance(against, str):
+        beside = against_reference(results, against, seed)
     finished = list(results.results.values())
     figures = []
     plot(finished, study.figure(FIG_RETURNS))
@@ -771,10 +785,16 @@ def write_report(out: str, seed: int = stats.BOOTSTRAP_SEED) -> Report:
         figures.append(FIG_TRENDS)
     elif os.path.exists(study.figure(FIG_TRENDS)):
         figures.append(FIG_TRENDS)
+    reference = None
+    if beside is not None:
+        plot(beside.runs, study.figure(FIG_AGAINST))
+        reference = render_against(beside)
+    elif os.path.exists(study.figure(FIG_AGAINST)):
+        os.remove(study.figure(FIG_AGAINST))  # an earlier --against's, not this summary's
     import matplotlib.pyplot as plt
 
     plt.close("all")
-    path = study.write_summary(render_summary(results, numbers, figures, spaces))
+    path = study.write_summary(render_summary(results, numbers, figures, spaces, reference))
     return Report(path, dict(results.damaged))
 
 

@@ -15,6 +15,7 @@ import os
 import shutil
 from typing import Any
 
+from baselines.against import FIG_AGAINST
 from baselines.curves import CURVE, DESIGN_TREND, write_curve, write_design_trend
 from baselines.report import StudyResults, load_results
 from baselines.studydir import (
@@ -69,7 +70,7 @@ def export(out: str, dest: str) -> list[str]:
     study = StudyDir(out)
     names = [STUDY_SPEC, STUDY, SUMMARY] + [
         f
-        for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES, FIG_TRENDS)
+        for f in (FIG_RETURNS, FIG_DESIGNS, FIG_CURVES, FIG_TRENDS, FIG_AGAINST)
         if os.path.exists(study.figure(f))
     ]
     curves = []
