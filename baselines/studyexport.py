@@ -115,3 +115,37 @@ def relative_paths(value: Any, root: str) -> Any:
     if isinstance(value, str) and (value == root or value.startswith(root + os.sep)):
         return os.path.relpath(value, root)
     return value
+
+
+def export_run(run_dir: str, dest: str) -> list[str]:
+    """Copy what version control keeps of one finished run outside a study (a ``codesign
+    train`` run, a ``baselines default`` sweep, ...), as :func:`export` does for each run of a
+    study: its record files and thinned ``curve.csv``; paths of this machine relative to the
+    run's parent folder.
+
+    Returns:
+        The files written, relative to ``dest``.
+
+    Raises:
+        RunDirError: If ``run_dir`` is not a finished run.
+    """
+    run = open_run(run_dir)
+    if not run.is_finished:
+        raise RunDirError(f"{run_dir} is not a finished run: nothing to export")
+    root = os.path.dirname(os.path.abspath(run_dir))
+    names = list(run.record_files())
+    os.makedirs(dest, exist_ok=True)
+    for name in names:
+        source, target = os.path.join(run_dir, name), os.path.join(dest, name)
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        if name.endswith(".json"):
+            with open(source, encoding="utf-8") as f:
+                record = relative_paths(json.load(f), root)
+            with open(target, "w", encoding="utf-8") as f:
+                json.dump(record, f, indent=2)
+                f.write("\n")
+        else:
+            shutil.copyfile(source, target)
+    if write_curve(run, os.path.join(dest, CURVE)):
+        names.append(CURVE)
+    return names
