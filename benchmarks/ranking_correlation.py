@@ -14,9 +14,12 @@ Per env it prints the table and Spearman's rank correlation of ``zero-shot`` and
 ``round 0`` with ``alone`` (:func:`baselines.stats.rank_correlation`, with its permutation
 p-value): within each run whose candidates all have an ``alone`` run (the learner compares
 bodies only within a run), and pooled over every candidate that has one (descriptive: it mixes
-runs' policies, and counts the default body once per run). Beside them, the seed noise of one
-``alone`` run, from the bodies trained alone on several seeds, and the commands that would
-train the bodies that have no ``alone`` run yet.
+runs' policies, and counts the default body once per run). Beside them: the seed noise of one
+``alone`` run, from the bodies trained alone on several seeds; for each fully trained run, the
+share of its alone returns' variance that is between bodies (1 - noise^2 / spread^2, so a
+ranker that knew each body's expected return would correlate with these single runs at about
+its square root), and where the learner's winner and the best body alone stand; and the
+commands that would train the bodies that have no ``alone`` run yet.
 
 Usage::
 
@@ -144,11 +147,29 @@ def main() -> None:
                       f"({bodies} bodies): {c.rho:+.2f} "
                       f"(permutation p = {c.p:.3f}, {kind})")  # fmt: skip
         repeated = {k: v for k, v in alone.items() if k[0] == env and len(v) >= 2}
+        noise = None
         for (_, body), returns in repeated.items():
             names = sorted({r["candidate"] for r in mine if _key(r["design"]) == body})
+            noise = float(np.std(returns, ddof=1))
             print(f"  seed noise: body {'/'.join(names)} alone over {len(returns)} seeds: "
-                  f"{np.mean(returns):.1f} +- {np.std(returns, ddof=1):.1f} "
-                  "(the sd of one run)")  # fmt: skip
+                  f"{np.mean(returns):.1f} +- {noise:.1f} (the sd of one run)")  # fmt: skip
+        for where, group in groups[:-1]:
+            if len(group) < 3 or noise is None:
+                continue
+            spread = float(np.std([r["alone"] for r in group], ddof=1))
+            between = max(0.0, 1.0 - (noise / spread) ** 2)
+            best = max(group, key=lambda r: r["alone"])
+            won = [r for r in group if r["winner"]]
+            rank = 1 + sum(r["alone"] > won[0]["alone"] for r in group) if won else None
+            print(f"  {where}: the alone returns' sd over its bodies is {spread:.1f}; with one "
+                  f"run's seed sd {noise:.1f}, about {between:.0%} of their variance is between "
+                  "bodies, so a perfect ranker of the bodies' expected returns would reach a "
+                  f"correlation of about {np.sqrt(between):.2f} with these runs")  # fmt: skip
+            if won:
+                print(f"  {where}: the winner {won[0]['candidate']} is {rank} of {len(group)} "
+                      f"alone ({won[0]['alone']:.1f}); the best alone is {best['candidate']} "
+                      f"({best['alone']:.1f}, round 0 {best['round0']:.1f}, zero-shot "
+                      f"{best['zero_shot']:.1f})")  # fmt: skip
         missing = {_key(r["design"]): r for r in mine if r["alone"] is None}
         for r in missing.values():
             body = ",".join(f"{k}={v!r}" for k, v in r["design"].items())
