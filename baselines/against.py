@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from baselines import stats
-from baselines.compare import interval, number, statistics
+from baselines.compare import comparisons_table, interval, number, statistics, tests_note
 from baselines.methods import method_key
 from baselines.studydir import STUDY
 from codesign.presets import resolve_settings
@@ -141,18 +141,25 @@ class Against:
     descriptions: dict[str, str]
 
 
-def against(results: Any, path: str, seed: int = stats.BOOTSTRAP_SEED) -> Against:
-    """The finished runs of a study (:class:`baselines.report.StudyResults`) beside the
-    reference at ``path``.
+def against(
+    results: Any, references: dict[str, Any], path: str, seed: int = stats.BOOTSTRAP_SEED
+) -> Against:
+    """The finished runs of a study beside a reference's
+    (:func:`baselines.report.against_reference` loads both from their directories).
+
+    Args:
+        results: The study's :class:`baselines.report.StudyResults`.
+        references: The reference's studies' results, by directory
+            (:func:`reference_studies`).
+        path: The reference as given, for the messages and the summary.
+        seed: Seed of every bootstrap.
 
     Raises:
-        ValueError: If the reference holds no study or no finished run, or no finished run of
-            the study is comparable with it (the message lists each run's reason).
+        ValueError: If the reference has no finished run, or no finished run of the study is
+            comparable with it (the message lists each run's reason).
     """
-    from baselines.report import load_results  # the report imports this module
-
-    studies = reference_studies(path)
-    references = [load_results(study) for study in studies]
+    studies = list(references)
+    references = list(references.values())
     theirs: dict[str, list[dict]] = {}
     reference_runs: list[RunResult] = []
     owners: dict[tuple[str, str], set[str]] = {}
@@ -221,8 +228,6 @@ def ratios(numbers: dict[str, Any]) -> dict[tuple[str, str], float | None]:
 
 def render(result: Against) -> list[str]:
     """The summary's section: the reference, the table with ratios, the tests, the refusals."""
-    from baselines.compare import comparisons_table, tests_note
-
     lines = [
         "## Against the reference",
         "",

@@ -31,7 +31,6 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines import study
-from baselines.against import against
 from baselines.compare import (
     comparisons_table,
     load_runs,
@@ -43,7 +42,7 @@ from baselines.compare import (
 from baselines.executors import ClusterLostError, make_executor
 from baselines.methods import METHODS, SEARCH, method_names
 from baselines.plots import plot
-from baselines.report import check_report, write_report
+from baselines.report import against_reference, check_report, write_report
 from baselines.spec import load_spec
 from baselines.studydir import STUDY_SPEC
 from baselines.studyexport import check_export, export
@@ -432,7 +431,7 @@ def _study_report(args: argparse.Namespace) -> int:
     try:
         results = check_report(args.study_dir)
         if args.against is not None:
-            beside = against(results, args.against)
+            beside = against_reference(results, args.against)
     except ValueError as err:
         print(f"baselines study report: error: {err}", file=sys.stderr)
         return 2

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
-from baselines.against import FIG_AGAINST, Against
-from baselines.against import against as against_reference
+from baselines.against import FIG_AGAINST, Against, reference_studies
+from baselines.against import against as _against
 from baselines.against import render as render_against
 from baselines.compare import (
     comparisons_table,
@@ -170,6 +170,20 @@ def load_results(out: str) -> StudyResults:
         elif r.name in damaged:
             status[r.name].update(status="damaged", error=f"{FINAL} is damaged")
     return StudyResults(spec, runs, results, status, damaged)
+
+
+def against_reference(
+    results: StudyResults, path: str, seed: int = stats.BOOTSTRAP_SEED
+) -> Against:
+    """The finished runs of a study beside the committed reference at ``path`` (a study's
+    export or a folder of them): :func:`baselines.against.against` on the studies it holds.
+
+    Raises:
+        ValueError: If ``path`` holds no study, or no finished run is comparable.
+        RunDirError: If a reference study's ``study.json`` is damaged.
+    """
+    studies = reference_studies(path)
+    return _against(results, {study: load_results(study) for study in studies}, path, seed)
 
 
 def statistics(results: StudyResults, seed: int = stats.BOOTSTRAP_SEED) -> dict[str, Any]:
