@@ -89,19 +89,22 @@ def export(out: str, dest: str) -> list[str]:
                 curves.append(os.path.join(r.name, DESIGN_TREND))
     root = os.path.abspath(out)
     for name in names:
-        target = os.path.join(dest, name)
-        os.makedirs(os.path.dirname(target), exist_ok=True)
-        if name.endswith(".json"):
-            # Paths of the machine the study ran on mean nothing in a repository: written
-            # relative to the study directory instead.
-            with open(study.file(name), encoding="utf-8") as f:
-                record = relative_paths(json.load(f), root)
-            with open(target, "w", encoding="utf-8") as f:
-                json.dump(record, f, indent=2)
-                f.write("\n")
-        else:
-            shutil.copyfile(study.file(name), target)
+        _copy(study.file(name), os.path.join(dest, name), root)
     return names + curves
+
+
+def _copy(source: str, target: str, root: str) -> None:
+    """Copy one record file; a JSON record's paths inside ``root`` made relative to it (paths
+    of the machine a run ran on mean nothing in a repository)."""
+    os.makedirs(os.path.dirname(target), exist_ok=True)
+    if not source.endswith(".json"):
+        shutil.copyfile(source, target)
+        return
+    with open(source, encoding="utf-8") as f:
+        record = relative_paths(json.load(f), root)
+    with open(target, "w", encoding="utf-8") as f:
+        json.dump(record, f, indent=2)
+        f.write("\n")
 
 
 def relative_paths(value: Any, root: str) -> Any:
@@ -136,16 +139,7 @@ def export_run(run_dir: str, dest: str) -> list[str]:
     names = list(run.record_files())
     os.makedirs(dest, exist_ok=True)
     for name in names:
-        source, target = os.path.join(run_dir, name), os.path.join(dest, name)
-        os.makedirs(os.path.dirname(target), exist_ok=True)
-        if name.endswith(".json"):
-            with open(source, encoding="utf-8") as f:
-                record = relative_paths(json.load(f), root)
-            with open(target, "w", encoding="utf-8") as f:
-                json.dump(record, f, indent=2)
-                f.write("\n")
-        else:
-            shutil.copyfile(source, target)
+        _copy(os.path.join(run_dir, name), os.path.join(dest, name), root)
     if write_curve(run, os.path.join(dest, CURVE)):
         names.append(CURVE)
     return names
