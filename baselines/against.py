@@ -45,16 +45,21 @@ def reference_label(method: str, study: str | None = None) -> str:
     return f"{method} (reference {study})"
 
 
-def reference_studies(path: str) -> list[str]:
+def reference_studies(path: str, given: str | None = None) -> list[str]:
     """The study directories of a reference: ``path`` itself if it is one (it holds
     ``study.json``), else the folders right under it that are, in name order.
+
+    Args:
+        path: The reference.
+        given: How the messages name it (default: ``--against PATH``).
 
     Raises:
         ValueError: If ``path`` does not exist or holds no study.
     """
+    given = f"--against {path}" if given is None else given
     if not os.path.isdir(path):
         raise ValueError(
-            f"--against {path}: no such directory; give a study's export (the --export of "
+            f"{given}: no such directory; give a study's export (the --export of "
             "`baselines study report`) or a folder of them, e.g. results/benchmark"
         )
     if os.path.exists(os.path.join(path, STUDY)):
@@ -66,7 +71,7 @@ def reference_studies(path: str) -> list[str]:
     )
     if not found:
         raise ValueError(
-            f"--against {path}: neither it nor a folder right under it holds a {STUDY}; give a "
+            f"{given}: neither it nor a folder right under it holds a {STUDY}; give a "
             "study's export (the --export of `baselines study report`) or a folder of them"
         )
     return found

@@ -12,6 +12,7 @@
     baselines study run SPEC.toml --out DIR [--executor local|ray] [--workers N] [--address A]
                         [--restore EXPORT] [--dry-run]
     baselines study report DIR [--export RESULTS_DIR] [--against REFERENCE]
+    baselines study table REFERENCE        (the reference table of committed studies)
 
 The preset flags (``--n-envs``, ``--eval-episodes``, ``--learning-rate``, ...) are those of
 ``codesign train``, made from the :class:`~codesign.presets.Preset` fields; the fixed-design
@@ -31,6 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines import study
+from baselines.against import RATIO_ARM
 from baselines.compare import (
     comparisons_table,
     load_runs,
@@ -42,6 +44,8 @@ from baselines.compare import (
 from baselines.executors import ClusterLostError, make_executor
 from baselines.methods import METHODS, SEARCH, method_names
 from baselines.plots import plot
+from baselines.reference import reference_table
+from baselines.reference import render as render_table
 from baselines.report import against_reference, check_report, write_report
 from baselines.spec import load_spec
 from baselines.studydir import STUDY_SPEC
@@ -51,6 +55,7 @@ from baselines.trainer import check_retrain, retrain
 from codesign.cli import _timesteps, add_env_kwargs_argument, add_preset_arguments, preset_overrides
 from codesign.envs import check_design_env
 from codesign.presets import DEFAULT_PRESET, DESIGN_FIELDS, PRESETS
+from codesign.rundir import RunDirError
 from gym_morph import DesignSpace
 
 STUDY_HELP = """\
@@ -287,6 +292,16 @@ def _parser() -> argparse.ArgumentParser:
         "each reference arm per env, Holm-corrected over the env's. Runs whose env version, T, "
         "env keywords or evaluation differ from the reference's are left out, with the reason",
     )
+    st = study.add_parser(
+        "table",
+        help="the reference table of committed studies (e.g. results/benchmark), as markdown",
+        description="Print, from the records of a study's export or a folder of them (e.g. "
+        "results/benchmark), a markdown row per env and arm: the seeds finished, the mean final "
+        f"return with its 95% bootstrap interval, the ratio to `{RATIO_ARM}` (PPO on the default "
+        "body) of the same study and env, and the steps per run. Nothing is run again; the "
+        "tests of a study's hypotheses are in its summary.md.",
+    )
+    st.add_argument("reference", help="a study's export or a folder of them")
     return parser
 
 
@@ -401,6 +416,14 @@ def _retrain(args: argparse.Namespace, command: list[str]) -> int:
 def _study(args: argparse.Namespace, command: list[str]) -> int:
     if args.study_command == "report":
         return _study_report(args)
+    if args.study_command == "table":
+        try:
+            table = reference_table(args.reference)
+        except (ValueError, RunDirError) as err:
+            print(f"baselines study table: error: {err}", file=sys.stderr)
+            return 2
+        print("\n".join(render_table(table)))
+        return 0
     if args.dry_run:
         try:
             spec, _ = load_spec(args.spec)
