@@ -25,6 +25,16 @@ HOPPER_FLAGS = [
 ]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def sb3_logdir(tmp_path_factory):
+    """SB3's logger folder, under the tests' temporary folder: a model that learns without a
+    logger of its own (SB3's ``configure(None, ...)``) makes an empty ``SB3-<time>`` folder in
+    the system's temporary folder otherwise, one per ``learn``, left behind."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def hopper_flags():
     """The flags of :func:`hopper_run`, for tests that start runs of their own."""
