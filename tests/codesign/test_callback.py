@@ -379,8 +379,9 @@ def test_the_null_control_resumes_with_its_permutations(tmp_path):
         state = json.load(f)["callback"]
     fresh = np.random.default_rng([0, 1]).bit_generator.state
     assert state["permutation_rng"] is not None and state["permutation_rng"] != fresh
-    _, cd = train(str(tmp_path / "other"), design_learning="null")
+    resumed, cd = train(out, resume=True, design_learning="null")
+    assert resumed.timesteps_train >= T
+    # The generator moved on after the checkpoint; its state loads back as it was saved.
+    assert cd.learner.return_permutation.bit_generator.state != state["permutation_rng"]
     cd.load_state_dict(state)
     assert cd.learner.return_permutation.bit_generator.state == state["permutation_rng"]
-    resumed, _ = train(out, resume=True, design_learning="null")
-    assert resumed.timesteps_train >= T
