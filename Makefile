@@ -29,7 +29,7 @@ DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
 # on a subprocess, Ray or the disk leaves its core to the others; with one per core 1.72 of 2
 # cores were busy), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
 # engine's, which compile kernels) share a worker. On a fresh clone on 2 cores, install included:
-# 9 min 30 s (7 min 45 s of tests).
+# 10 min 20 s (8 min 32 s of tests, 587 of them; the slowest, Ray's executor, 99 s).
 TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 TEST_ARGS ?= -n $(TEST_WORKERS) --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop, none that trains (50 s on 2 cores).
