@@ -19,8 +19,11 @@ def synthetic(out, executor=None, **budgets):
 
 
 @pytest.mark.heavy
-def test_ray_executor_gives_the_records_of_the_local_one(tmp_path):
+def test_ray_executor_gives_the_records_of_the_local_one(tmp_path, monkeypatch):
     local = synthetic(tmp_path / "local", design_timesteps=250, total_timesteps=1000)
+    # Ray starts its workers at nice 15 (its ``worker_niceness``): beside the suite's other
+    # worker they starve, and importing the library took them 80 s of this test's 90.
+    monkeypatch.setenv("RAY_worker_niceness", "0")
     ray_executor = RayExecutor(num_cpus=2)
     try:
         remote = synthetic(
