@@ -28,8 +28,9 @@ DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
 # `make test`: every test on pytest-xdist's workers, one per core and one more (a worker waiting
 # on a subprocess, Ray or the disk leaves its core to the others; with one per core 1.72 of 2
 # cores were busy), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
-# engine's, which compile kernels) share a worker. On a fresh clone on 2 cores, install included:
-# 10 min 20 s (8 min 32 s of tests, 587 of them; the slowest, Ray's executor, 99 s).
+# engine's, which compile kernels) share a worker. On a fresh clone on 2 cores: 8 min 32 s to
+# 12 min 5 s of tests (587 of them) over four runs in two sessions, the machine's speed varying
+# by session; the install adds 1 min 46 s to 2 min 16 s. The slowest test is about 60 s.
 TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 TEST_ARGS ?= -n $(TEST_WORKERS) --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop, none that trains (50 s on 2 cores).
