@@ -550,3 +550,49 @@ def test_the_report_names_the_runs_made_at_other_versions_than_the_lock(tmp_path
     assert "every finished run was made with the lock's versions" in versions_line(
         load_results(out)
     )
+
+
+BENCHMARK = os.path.join(os.path.dirname(__file__), "..", "..", "results", "benchmark")
+
+
+def test_the_benchmark_s_level_report_is_made_again_and_its_readme_quotes_it():
+    from baselines.reference import reference_table, render
+    from baselines.report import end_of_training, render_summary
+    from codesign.envs import check_design_env
+
+    level = os.path.join(BENCHMARK, "level")
+    results = load_results(level)
+    assert len(results.results) == len(results.runs) == 92 and not results.damaged
+    numbers = statistics(results)
+    spaces = {env: check_design_env(env) for env in results.spec.envs}
+    after = render_summary(results, numbers, [], spaces)
+    with open(os.path.join(level, "summary.md"), encoding="utf-8") as f:
+        before = f.read()
+
+    def section(text, title):
+        return text.split(f"## {title}")[1].split("\n## ")[0]
+
+    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
+    for title in titles + ("The end of training",):
+        assert section(after, title) == section(before, title)
+    with open(os.path.join(BENCHMARK, "README.md"), encoding="utf-8") as f:
+        report = section(f.read(), "Report: the level study")
+    # The reference table it quotes is `baselines study table results/benchmark/level`'s, whole,
+    # and no longer interim.
+    table = render(reference_table(level))
+    assert not any(line.startswith("**Interim") for line in table)
+    assert "\n".join(table) in report
+    # Each test's difference, intervals, p-values and power are the summary's, and it holds
+    # exactly where its Holm-corrected Welch p is below 0.05.
+    rows = [r for r in section(after, "Comparisons").splitlines() if r.startswith("| Morph")]
+    assert len(rows) == 4
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        holds = "yes" if float(cells[6]) < 0.05 else "no"
+        quoted = f"| {cells[3]} | {cells[5]} | {cells[6]} | {cells[9]} | {cells[10]} | {holds} |"
+        assert quoted in report
+    # The end-of-training figures it quotes: the Hopper's co-design against its default body.
+    ends = {(r["env_id"], r["method"]): r for r in end_of_training(results)}
+    for method in ("codesign", "default"):
+        end = ends[("MorphHopper-v1", method)]
+        assert f"{end['length']:,.0f}" in report and f"{end['per_step']:.2f}" in report
