@@ -51,6 +51,8 @@ setup(
         "dev": [
             "pytest>=8",
             "pytest-xdist>=3.5",
+            # the tests' made_once fixture: a training fixture made once across xdist's workers
+            "filelock>=3.12",
             "nbmake>=1.5",
             "ray[default]>=2.9",
             "sbx-rl>=0.28",

@@ -66,6 +66,13 @@ EVALUATIONS = ("final", "selection", "none")
 #: The wall time a run's attempts have spent, kept up to date while it runs: ``wall_time_s``
 #: (over every attempt, a resumed run's included) and ``attempts``.
 WALL_TIME = "wall_time.json"
+#: Seconds between two rewrites of :data:`WALL_TIME` while a run trains; it is also written at
+#: the first rollout and at the end (Ctrl-C and errors included), so a run killed outright
+#: (SIGKILL, a lost machine) under-counts by at most this and one rollout. Every rollout was
+#: too often: an off-policy learner's rollout is one env step of every env at the Zoo's
+#: settings, so that was a synced write per step (2.0 s of a 33-s SAC run of the tests, 513
+#: writes).
+WALL_TIME_EVERY_S = 10.0
 
 #: What must equal for a fixed-design run to continue the unfinished run in its directory.
 _SAME_RUN_KEYS = ("env_id", "method", "seed", "total_timesteps", "design", "preset")
@@ -510,7 +517,7 @@ def _learn(
 
     snapshot = designer.state_dict
     checkpointer = _Checkpointer(
-        save, setup.checkpoint_every, snapshot, tick=lambda: _note_wall_time(setup, start)
+        save, setup.checkpoint_every, snapshot, tick=_Every(lambda: _note_wall_time(setup, start))
     )
     # A design learner that learns is driven from inside the learner, by its callback.
     first = [designer] if isinstance(designer, BaseCallback) else []
@@ -570,9 +577,25 @@ def wall_time_spent(run: RunDir) -> tuple[float, int]:
     return float(run.config().get("wall_time_before_s", 0.0)), 1
 
 
+class _Every:
+    """Calls ``note`` when called, at most once every ``seconds`` of wall time (the first call
+    always): :data:`WALL_TIME`'s rewrites between rollouts."""
+
+    def __init__(self, note: Callable[[], None], seconds: float | None = None) -> None:
+        self.note = note
+        self.seconds = WALL_TIME_EVERY_S if seconds is None else seconds
+        self.last = -float("inf")
+
+    def __call__(self) -> None:
+        now = time.perf_counter()
+        if now - self.last >= self.seconds:
+            self.last = now
+            self.note()
+
+
 def _note_wall_time(setup: Setup, start: float) -> None:
-    # Kept up to date at every rollout and at the end, so that the time an attempt spent after
-    # its last checkpoint counts too when the run is resumed.
+    # Kept up to date while the run trains (every WALL_TIME_EVERY_S) and at the end, so that
+    # the time an attempt spent after its last checkpoint counts too when the run is resumed.
     if setup.run is not None and setup.run.has_config:
         write_json_atomic(
             setup.run.file(WALL_TIME),

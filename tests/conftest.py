@@ -1,7 +1,13 @@
-"""Fixtures shared across test modules: one tiny co-design run of the Hopper, made once; and
-the rule that a test using a fixture that trains is heavy (`make check` leaves it out)."""
+"""Fixtures shared across test modules: one tiny co-design run of the Hopper, made once; the
+helper that makes a training fixture's run once for the whole session, across xdist's workers;
+and the rule that a test using a fixture that trains is heavy (`make check` leaves it out)."""
+
+import json
+import os
+import shutil
 
 import pytest
+from filelock import FileLock
 
 from codesign import cli
 
@@ -42,13 +48,44 @@ def hopper_flags():
 
 
 @pytest.fixture(scope="session")
-def hopper_run(tmp_path_factory):
+def made_once(tmp_path_factory):
+    """``made_once(name, make)``: the folder that ``make(folder)`` fills, and what ``make``
+    returned (JSON), made once for the whole session however many workers ask for it.
+
+    A session- or module-scoped fixture is made once per pytest-xdist worker that runs one of
+    its tests: on three workers a 25-s training fixture ran three times. Here the first worker
+    to ask makes it, in the folder all of this session's workers share, while any other waits
+    on its lock; the rest read it. The folder is shared, so its tests must not change what is
+    in it (copy it first, as ``shutil.copytree`` does in the tests that damage a run). A
+    ``make`` that fails leaves nothing behind, and the next worker to ask tries again.
+    """
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # pytest-N/, which holds every worker's own basetemp
+    root = root / "made-once"
+    root.mkdir(parents=True, exist_ok=True)
+
+    def get(name, make):
+        out, done = root / name, root / f"{name}.json"
+        with FileLock(str(root / f"{name}.lock")):
+            if not done.exists():
+                shutil.rmtree(out, ignore_errors=True)  # a failed attempt's
+                value = make(str(out))
+                done.write_text(json.dumps({"value": value}), encoding="utf-8")
+        return str(out), json.loads(done.read_text(encoding="utf-8"))["value"]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def hopper_run(made_once):
     """``(exit code, run directory)`` of a 5120-step ``codesign train`` of MorphHopper-v1."""
-    out = str(tmp_path_factory.mktemp("cli") / "hop")
-    code = cli.main(
-        ["train", "MorphHopper-v1", "--timesteps", "5120", "--seed", "0", "--out", out]
-        + HOPPER_FLAGS
-    )
+
+    def make(out):
+        args = ["train", "MorphHopper-v1", "--timesteps", "5120", "--seed", "0", "--out", out]
+        return cli.main(args + HOPPER_FLAGS)
+
+    out, code = made_once("hopper", make)
     return code, out
 
 

@@ -15,13 +15,14 @@ from codesign.evaluation import FINAL_SEEDS, SELECTION_SEEDS
 from codesign.presets import get_preset, resolve_settings
 from codesign.rundir import DESIGN_HISTORY, RunDir
 from tests.codesign import toy
-from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST, Interrupt
+from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST, Interrupt, make_toy_run
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("toy") / "run")
-    return codesign.train(ENV_ID, TOTAL, seed=0, out=out, **TOY), out
+def toy_run(made_once):
+    """``(result, run directory)`` of the toy's seed-0 run, shared with test_episodes."""
+    out, _ = made_once("toy-seed0", make_toy_run(0))
+    return RunDir(out).final(), out
 
 
 def read_jsonl(path):

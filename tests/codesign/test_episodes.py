@@ -9,7 +9,7 @@ import pytest
 import codesign
 from codesign.episodes import NO_COMPONENT, EpisodeLog, has_episodes, read_episodes
 from codesign.rundir import DESIGN_HISTORY, EPISODES, RunDir, RunDirError
-from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST, Interrupt
+from tests.codesign.toy import ENV_ID, LENGTH, SPACE, TOTAL, TOY, U_BEST, Interrupt, make_toy_run
 
 # The toy's 4 envs end their 8-step episodes together: 4 episodes every 32 steps.
 PER = TOY["n_envs"] * LENGTH
@@ -24,10 +24,9 @@ def assert_each_episode_once(episodes):
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("episodes") / "run")
-    codesign.train(ENV_ID, TOTAL, seed=0, out=out, **TOY)
-    return out
+def toy_run(made_once):
+    """The toy's seed-0 run, shared with test_callback."""
+    return made_once("toy-seed0", make_toy_run(0))[0]
 
 
 @pytest.mark.heavy

@@ -6,7 +6,7 @@ import pytest
 
 from codesign import lifecycle
 from codesign.record import FINAL_KEYS
-from codesign.rundir import RunDir
+from codesign.rundir import RunDir, write_json_atomic
 from tests.codesign.toy import ENV_ID, Interrupt
 
 #: PPO sizes of the fixed-design toy runs here: 256-step rollouts, 4-episode scores.
@@ -70,3 +70,25 @@ def test_a_codesign_directory_is_never_overwritten(tmp_path):
             resume=False, checkpoint_every=None, eval_envs=2,
         )  # fmt: skip
     assert os.listdir(out) == ["note.txt"]
+
+
+def test_the_wall_time_is_rewritten_every_few_seconds_and_at_the_end(tmp_path, monkeypatch):
+    # Not at every rollout: an off-policy learner's rollout is one env step of every env.
+    writes = []
+
+    def spy(path, data):
+        if os.path.basename(path) == lifecycle.WALL_TIME:
+            writes.append(data)
+        write_json_atomic(path, data)
+
+    monkeypatch.setattr(lifecycle, "write_json_atomic", spy)
+    monkeypatch.setattr(lifecycle, "WALL_TIME_EVERY_S", 3600.0)
+    result = _fixed(str(tmp_path / "rare"))
+    assert len(writes) == 2  # the first rollout's, and the end's
+    assert writes[-1]["attempts"] == 1
+    assert writes[-1]["wall_time_s"] == pytest.approx(result.wall_time_s, abs=1.0)
+    writes.clear()
+    monkeypatch.setattr(lifecycle, "WALL_TIME_EVERY_S", 0.0)
+    _fixed(str(tmp_path / "always"))
+    rollouts = TOTAL // (SIZES["n_envs"] * SIZES["n_steps"])
+    assert len(writes) == rollouts + 1

@@ -12,15 +12,13 @@ from codesign.record import RunResult
 from codesign.reevaluation import evaluate, rewrite_final
 from codesign.rundir import RunDir, RunDirError
 from codesign.training import train
-from tests.codesign.toy import ENV_ID, TOTAL, TOY, Interrupt
+from tests.codesign.toy import ENV_ID, TOTAL, TOY, Interrupt, make_toy_run
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    """A finished tiny co-design run of the toy env."""
-    out = str(tmp_path_factory.mktemp("reeval") / "run")
-    train(ENV_ID, TOTAL, seed=3, out=out, **TOY)
-    return out
+def toy_run(made_once):
+    """A finished tiny co-design run of the toy env (its tests damage copies of it)."""
+    return made_once("toy-seed3", make_toy_run(3))[0]
 
 
 def _damage(path):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 from stable_baselines3.common.callbacks import BaseCallback
 
+import codesign
 from codesign.toy import LENGTH, SPACE, U_BEST, ToyDesignEnv
 
 #: Every seed given to a test toy env's reset() in this process, in order (for tests of the
@@ -34,7 +35,7 @@ gym.register("RecordingToyDesign-v0", entry_point=RecordingToyEnv)
 ENV_ID = "tests.codesign.toy:RecordingToyDesign-v0"
 
 __all__ = ["BONUSES", "ENV_ID", "LENGTH", "RESET_SEEDS", "SPACE", "TOTAL", "TOY", "U_BEST"]
-__all__ += ["Interrupt", "RecordingToyEnv", "ToyDesignEnv"]
+__all__ += ["Interrupt", "RecordingToyEnv", "ToyDesignEnv", "make_toy_run"]
 
 #: Settings of a small co-design run on the toy env (a few seconds).
 TOY = dict(
@@ -54,6 +55,16 @@ TOY = dict(
 )
 #: Its budget.
 TOTAL = 24576
+
+
+def make_toy_run(seed: int):
+    """A ``make`` for the tests' ``made_once`` fixture: the toy's co-design run of ``seed`` at
+    :data:`TOTAL` steps and the :data:`TOY` settings, written to the folder it is given."""
+
+    def make(out: str) -> None:
+        codesign.train(ENV_ID, TOTAL, seed=seed, out=out, **TOY)
+
+    return make
 
 
 class Interrupt(BaseCallback):
