@@ -96,6 +96,7 @@ TRAINING_FIXTURES = frozenset(
     {
         "hopper_run",  # tests/conftest.py
         "toy_run",  # tests/codesign: test_callback, test_episodes, test_reevaluation; baselines
+        "batch_run",  # tests/codesign/test_callback.py
         "default_run",  # tests/codesign/test_plots.py, tests/notebooks
         "baseline_runs",  # tests/baselines/conftest.py
         "toy_codesign_run",  # tests/baselines/conftest.py

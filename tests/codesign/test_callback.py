@@ -156,12 +156,24 @@ def train(out, extra=(), **kwargs):
     return result, spies[-1].cd
 
 
-@pytest.mark.heavy
-def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(tmp_path):
-    _, cd = train(str(tmp_path / "run"))
-    updates = [
-        h for h in RunDir(tmp_path / "run").records(DESIGN_HISTORY) if h["event"] == "update"
-    ]
+@pytest.fixture(scope="module")
+def batch_run(tmp_path_factory):
+    """``(result, callback, run directory, reset seeds)`` of :func:`train` at its defaults, read
+    by several tests; they share one worker (their xdist group), so it trains once."""
+    out = str(tmp_path_factory.mktemp("batch") / "run")
+    toy.RESET_SEEDS.clear()
+    result, cd = train(out)
+    return result, cd, out, list(toy.RESET_SEEDS)
+
+
+#: The tests that read :func:`batch_run`.
+ON_BATCH_RUN = pytest.mark.xdist_group("callback-batch-run")
+
+
+@ON_BATCH_RUN
+def test_an_update_takes_a_batch_as_soon_as_it_is_in_and_no_episode_is_lost(batch_run):
+    _, cd, out, _ = batch_run
+    updates = [h for h in RunDir(out).records(DESIGN_HISTORY) if h["event"] == "update"]
     # 4 episodes end together: a batch of 10 is complete at the third group, 12 episodes (fewer
     # right after a pruning, when some pending ones came from a pruned component).
     assert updates and all(10 <= h["episodes"] <= 12 for h in updates)
@@ -207,16 +219,15 @@ def test_the_toy_optimum_is_reached_at_the_default_preset_in_100k_steps():
     assert np.linalg.norm(final - U_BEST) < 0.15
 
 
-@pytest.mark.heavy
-def test_final_scores_use_seeds_no_choice_used_and_report_both_action_modes(tmp_path):
-    toy.RESET_SEEDS.clear()
-    result, cd = train(str(tmp_path / "run"))
+@ON_BATCH_RUN
+def test_final_scores_use_seeds_no_choice_used_and_report_both_action_modes(batch_run):
+    _, _, out, seeds = batch_run  # every reset seed of the run, in order
     final_episodes = BATCH["eval_episodes"] + BATCH["stochastic_eval_episodes"]
     training = BATCH["n_envs"]  # the training envs are seeded once, at the first reset
-    chosen, final = toy.RESET_SEEDS[training:-final_episodes], toy.RESET_SEEDS[-final_episodes:]
+    chosen, final = seeds[training:-final_episodes], seeds[-final_episodes:]
     assert len(chosen) == 6 * BATCH["prune_designs"]  # 4 + 2 components scored
     assert all(s in SELECTION_SEEDS for s in chosen) and all(s in FINAL_SEEDS for s in final)
-    record = RunDir(tmp_path / "run").final().to_dict()
+    record = RunDir(out).final().to_dict()
     assert np.isfinite(record["return_mean"]) and np.isfinite(record["stochastic_return_mean"])
     assert record["return_std"] >= 0 and record["stochastic_return_std"] >= 0
 
@@ -280,10 +291,10 @@ def phase_changes(out):
     return {e: [h for h in history if h["event"] == e] for e in ("design", "prune", "finetune")}
 
 
-@pytest.mark.heavy
-def test_a_clock_schedule_records_the_start_of_its_design_phase(tmp_path):
-    _, cd = train(str(tmp_path / "run"))
-    (start,) = phase_changes(tmp_path / "run")["design"]
+@ON_BATCH_RUN
+def test_a_clock_schedule_records_the_start_of_its_design_phase(batch_run):
+    _, cd, out, _ = batch_run
+    (start,) = phase_changes(out)["design"]
     rollout = BATCH["n_envs"] * BATCH["n_steps"]
     assert 0.1 * T <= start["timesteps"] < 0.1 * T + rollout
     assert start["reason"] == "clock" and start["gate"] is None
@@ -342,12 +353,15 @@ def test_a_gated_run_resumes_with_its_design_start(tmp_path, interrupt):
         assert (fraction + delay) * T <= h["timesteps"] < (fraction + delay) * T + rollout
 
 
-@pytest.mark.heavy
-def test_the_controls_keep_the_run_but_the_design_signal(tmp_path):
+@ON_BATCH_RUN
+def test_the_controls_keep_the_run_but_the_design_signal(batch_run, tmp_path):
     runs = {}
     for learning in ("reinforce", "null", "frozen"):
-        out = str(tmp_path / learning)
-        result, cd = train(out, design_learning=learning)
+        if learning == "reinforce":  # train()'s default: batch_run's
+            result, cd, out, _ = batch_run
+        else:
+            out = str(tmp_path / learning)
+            result, cd = train(out, design_learning=learning)
         history = RunDir(out).records(DESIGN_HISTORY)
         runs[learning] = (result, cd, {e: [h for h in history if h["event"] == e] for e in
                                        ("update", "prune", "finetune", "design")})  # fmt: skip
