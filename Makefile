@@ -28,9 +28,12 @@ DEMO_ARGS ?= --start-from universal --preset small --timesteps 400000 --seed 0 \
 # `make test`: every test on pytest-xdist's workers, one per core and one more (a worker waiting
 # on a subprocess, Ray or the disk leaves its core to the others; with one per core 1.72 of 2
 # cores were busy), the slowest ten named at the end; the tests of a group (xdist_group: the Warp
-# engine's, which compile kernels) share a worker. On a fresh clone on 2 cores: 8 min 32 s to
-# 12 min 5 s of tests (587 of them) over four runs in two sessions, the machine's speed varying
-# by session; the install adds 1 min 46 s to 2 min 16 s. The slowest test is about 60 s.
+# engine's, which compile kernels) share a worker. A training fixture is made once a session
+# for all workers (tests/conftest.py's made_once). On a fresh clone on 2 cores: 7 min 47 s of
+# tests (589 of them; 9 min 38 s with the install). The suite as it was before made_once
+# (6c82325) took 9 min 5 s on the same machine within the hour. The machine's speed varies by
+# session: that older suite took 8 min 32 s to 12 min 5 s of tests in the two sessions
+# before. The slowest test is about 40 s.
 TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 TEST_ARGS ?= -n $(TEST_WORKERS) --dist loadgroup --durations=10
 # `make check`: the fast subset of the tests for the edit loop, none that trains (50 s on 2 cores).
