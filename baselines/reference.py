@@ -24,6 +24,9 @@ from baselines.against import RATIO_ARM, reference_studies
 from baselines.compare import interval, number
 from baselines.compare import statistics as compare_statistics
 from baselines.report import load_results
+from baselines.spec import load_spec
+from baselines.study import plan
+from baselines.studydir import STUDY, STUDY_SPEC
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,8 @@ class ReferenceTable:
 
     Attributes:
         path: The reference as given.
-        studies: Its study directories, in name order.
+        studies: Its study directories, in name order, with those registered but with no run
+            exported yet (:func:`registered_only`).
         rows: One per study, env and arm with a finished run, in the studies' order, each
             study's env order and the registry's method order: ``study`` (the folder's name),
             ``env_id``, ``method``, ``seeds`` (those finished), ``registered`` (the seeds the
@@ -69,8 +73,11 @@ def reference_table(path: str, seed: int = stats.BOOTSTRAP_SEED) -> ReferenceTab
     """
     studies = reference_studies(path, given=path)
     rows: list[dict[str, Any]] = []
-    finished: dict[str, int] = {}
-    planned: dict[str, int] = {}
+    # A study registered beside them whose runs have not been exported yet counts too, with
+    # none of its runs finished: without it the table of an unfinished benchmark would look
+    # complete.
+    planned = registered_only(path)
+    finished = dict.fromkeys(planned, 0)
     for study in studies:
         results = load_results(study)
         finished[study] = sum(1 for r in results.runs if r.name in results.results)
@@ -100,7 +107,25 @@ def reference_table(path: str, seed: int = stats.BOOTSTRAP_SEED) -> ReferenceTab
         raise ValueError(
             f"{path}: no run of its studies ({', '.join(studies)}) has finished: no table yet"
         )
-    return ReferenceTable(path, studies, rows, finished, planned)
+    return ReferenceTable(path, sorted(planned), rows, finished, planned)
+
+
+def registered_only(path: str) -> dict[str, int]:
+    """The studies right under ``path`` that are registered (their ``spec.toml``) with no run
+    exported yet (no ``study.json``): their runs, by study directory.
+
+    Raises:
+        baselines.spec.SpecError: If such a ``spec.toml`` is not a valid spec.
+    """
+    if os.path.exists(os.path.join(path, STUDY)):
+        return {}
+    found = {}
+    for name in sorted(os.listdir(path)):
+        folder = os.path.join(path, name)
+        spec = os.path.join(folder, STUDY_SPEC)
+        if os.path.isfile(spec) and not os.path.exists(os.path.join(folder, STUDY)):
+            found[folder] = len(plan(load_spec(spec)[0], folder))
+    return found
 
 
 def render(table: ReferenceTable) -> list[str]:

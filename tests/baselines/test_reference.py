@@ -129,3 +129,19 @@ def test_the_committed_benchmark_s_table_is_its_records_means():
         if base:
             assert row["ratio"] == pytest.approx(np.mean(values) / np.mean(base))
     assert sum(table.finished.values()) == sum(len(v) for v in records.values())
+
+
+def test_a_study_registered_but_not_yet_exported_keeps_the_table_interim(benchmark, tmp_path):
+    # A benchmark's second study, its spec committed before its first run: no study.json yet.
+    whole = str(tmp_path / "whole")
+    shutil.copytree(os.path.join(benchmark, "a"), os.path.join(whole, "a"))
+    os.makedirs(os.path.join(whole, "c"))
+    write(tmp_path / "whole" / "c" / "spec.toml", SPEC)
+    table = reference_table(whole)
+    assert [os.path.basename(s) for s in table.studies] == ["a", "c"] and not table.complete
+    assert table.finished == {table.studies[0]: 13, table.studies[1]: 0}
+    assert table.planned == dict.fromkeys(table.studies, 13)
+    assert render(table)[0].startswith(
+        "**Interim: 13 of 26 registered runs finished** (`a` 13 of 13, `c` 0 of 13)"
+    )
+    assert {r["study"] for r in table.rows} == {"a"}  # no row of a study with no finished run
