@@ -70,8 +70,8 @@ WALL_TIME = "wall_time.json"
 #: the first rollout and at the end (Ctrl-C and errors included), so a run killed outright
 #: (SIGKILL, a lost machine) under-counts by at most this and one rollout. Every rollout was
 #: too often: an off-policy learner's rollout is one env step of every env at the Zoo's
-#: settings, so that was a synced write per step (2.0 s of a 33-s SAC run of the tests, 513
-#: writes).
+#: settings, so that was a synced write per step: 1.30x the wall time of a small SAC on the
+#: Morph Hopper (benchmarks/README.md, "Wall-time record").
 WALL_TIME_EVERY_S = 10.0
 
 #: What must equal for a fixed-design run to continue the unfinished run in its directory.
