@@ -377,26 +377,35 @@ def test_a_method_whose_intervals_lie_below_zero_is_said_to_score_lower(tmp_path
 
 
 CONFIRM = os.path.join(os.path.dirname(__file__), "..", "..", "results", "confirm")
+#: The sections of a committed summary.md that its records make again, figure for figure.
+REMADE = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
 
 
-def test_the_pre_registered_report_is_made_again_and_its_readme_quotes_it():
+def section(text, title):
+    """The markdown section ``## title`` of ``text``, to the next ``## ``."""
+    return text.split(f"## {title}")[1].split("\n## ")[0]
+
+
+def made_again(folder, runs, titles=REMADE):
+    """``(results, summary)`` of the committed study in ``folder``: all ``runs`` finished, none
+    damaged, its summary made again from the records alone (no figure drawn), and each of
+    ``titles`` the committed summary.md's."""
     from baselines.report import render_summary
     from codesign.envs import check_design_env
 
-    results = load_results(CONFIRM)
-    assert len(results.results) == len(results.runs) == 100 and not results.damaged
-    numbers = statistics(results)
+    results = load_results(folder)
+    assert len(results.results) == len(results.runs) == runs and not results.damaged
     spaces = {env: check_design_env(env) for env in results.spec.envs}
-    after = render_summary(results, numbers, [], spaces)  # the numbers alone: no figure drawn
-    with open(os.path.join(CONFIRM, "summary.md"), encoding="utf-8") as f:
+    after = render_summary(results, statistics(results), [], spaces)
+    with open(os.path.join(folder, "summary.md"), encoding="utf-8") as f:
         before = f.read()
-
-    def section(text, title):
-        return text.split(f"## {title}")[1].split("\n## ")[0]
-
-    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
     for title in titles:
         assert section(after, title) == section(before, title)
+    return results, after
+
+
+def test_the_pre_registered_report_is_made_again_and_its_readme_quotes_it():
+    _, after = made_again(CONFIRM, 100)
     # Every difference and interval the README's report quotes is the summary's.
     with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
         report = section(f.read(), "Report: the primary study")
@@ -431,24 +440,10 @@ def test_the_end_of_training_table_averages_each_curve_s_last_tenth_then_the_see
 
 
 def test_the_secondary_report_is_made_again_and_its_readme_quotes_it():
-    from baselines.report import end_of_training, render_summary
-    from codesign.envs import check_design_env
+    from baselines.report import end_of_training
 
     robots = os.path.join(CONFIRM, "robots")
-    results = load_results(robots)
-    assert len(results.results) == len(results.runs) == 20 and not results.damaged
-    numbers = statistics(results)
-    spaces = {env: check_design_env(env) for env in results.spec.envs}
-    after = render_summary(results, numbers, [], spaces)
-    with open(os.path.join(robots, "summary.md"), encoding="utf-8") as f:
-        before = f.read()
-
-    def section(text, title):
-        return text.split(f"## {title}")[1].split("\n## ")[0]
-
-    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
-    for title in titles + ("The end of training",):
-        assert section(after, title) == section(before, title)
+    results, after = made_again(robots, 20, REMADE + ("The end of training",))
     with open(os.path.join(CONFIRM, "README.md"), encoding="utf-8") as f:
         report = section(f.read(), "Report: the secondary study")
     # The returns, the tests and the end-of-training figures it quotes are the summary's.
@@ -557,24 +552,10 @@ BENCHMARK = os.path.join(os.path.dirname(__file__), "..", "..", "results", "benc
 
 def test_the_benchmark_s_level_report_is_made_again_and_its_readme_quotes_it():
     from baselines.reference import reference_table, render
-    from baselines.report import end_of_training, render_summary
-    from codesign.envs import check_design_env
+    from baselines.report import end_of_training
 
     level = os.path.join(BENCHMARK, "level")
-    results = load_results(level)
-    assert len(results.results) == len(results.runs) == 92 and not results.damaged
-    numbers = statistics(results)
-    spaces = {env: check_design_env(env) for env in results.spec.envs}
-    after = render_summary(results, numbers, [], spaces)
-    with open(os.path.join(level, "summary.md"), encoding="utf-8") as f:
-        before = f.read()
-
-    def section(text, title):
-        return text.split(f"## {title}")[1].split("\n## ")[0]
-
-    titles = ("Final return per method", "Comparisons", "What the numbers show", "Final designs")
-    for title in titles + ("The end of training",):
-        assert section(after, title) == section(before, title)
+    results, after = made_again(level, 92, REMADE + ("The end of training",))
     with open(os.path.join(BENCHMARK, "README.md"), encoding="utf-8") as f:
         report = section(f.read(), "Report: the level study")
     # The reference table it quotes is `baselines study table results/benchmark/level`'s, whole,
