@@ -550,30 +550,71 @@ def test_the_report_names_the_runs_made_at_other_versions_than_the_lock(tmp_path
 BENCHMARK = os.path.join(os.path.dirname(__file__), "..", "..", "results", "benchmark")
 
 
-def test_the_benchmark_s_level_report_is_made_again_and_its_readme_quotes_it():
+def check_benchmark_report(name, runs, hypotheses, ends):
+    """The benchmark's study ``name`` is made again from its ``runs`` committed records, and its
+    README report quotes its reference table whole, each of its ``hypotheses`` Comparisons rows,
+    and the end-of-training length and return per step of each ``(env, method)`` of ``ends``."""
     from baselines.reference import reference_table, render
     from baselines.report import end_of_training
 
-    level = os.path.join(BENCHMARK, "level")
-    results, after = made_again(level, 92, REMADE + ("The end of training",))
+    folder = os.path.join(BENCHMARK, name)
+    results, after = made_again(folder, runs, REMADE + ("The end of training",))
     with open(os.path.join(BENCHMARK, "README.md"), encoding="utf-8") as f:
-        report = section(f.read(), "Report: the level study")
-    # The reference table it quotes is `baselines study table results/benchmark/level`'s, whole,
+        report = section(f.read(), f"Report: the {name} study")
+    # The reference table it quotes is `baselines study table results/benchmark/NAME`'s, whole,
     # and no longer interim.
-    table = render(reference_table(level))
+    table = render(reference_table(folder))
     assert not any(line.startswith("**Interim") for line in table)
     assert "\n".join(table) in report
     # Each test's difference, intervals, p-values and power are the summary's, and it holds
     # exactly where its Holm-corrected Welch p is below 0.05.
     rows = [r for r in section(after, "Comparisons").splitlines() if r.startswith("| Morph")]
-    assert len(rows) == 4
+    assert len(rows) == hypotheses
     for row in rows:
         cells = [c.strip() for c in row.strip("|").split("|")]
         holds = "yes" if float(cells[6]) < 0.05 else "no"
         quoted = f"| {cells[3]} | {cells[5]} | {cells[6]} | {cells[9]} | {cells[10]} | {holds} |"
         assert quoted in report
-    # The end-of-training figures it quotes: the Hopper's co-design against its default body.
-    ends = {(r["env_id"], r["method"]): r for r in end_of_training(results)}
-    for method in ("codesign", "default"):
-        end = ends[("MorphHopper-v1", method)]
+    # The end-of-training figures it quotes.
+    found = {(r["env_id"], r["method"]): r for r in end_of_training(results)}
+    for key in ends:
+        end = found[key]
         assert f"{end['length']:,.0f}" in report and f"{end['per_step']:.2f}" in report
+
+
+def test_the_benchmark_s_level_report_is_made_again_and_its_readme_quotes_it():
+    # Its end of training quoted: the Hopper's co-design against its default body.
+    hopper = [("MorphHopper-v1", method) for method in ("codesign", "default")]
+    check_benchmark_report("level", 92, 4, hopper)
+
+
+def test_the_benchmark_s_robots_report_is_made_again_and_its_readme_quotes_it():
+    # Its end of training quoted: both arms on every env.
+    envs = (
+        "MorphHopper-Incline-v1",
+        "MorphWalker-Incline-v1",
+        "MorphAnt-v1",
+        "MorphAnt-Incline-v1",
+    )
+    check_benchmark_report(
+        "robots", 80, 4, [(env, method) for env in envs for method in ("codesign", "default")]
+    )
+
+
+def test_the_robots_report_quotes_the_ants_episode_ends_as_recorded():
+    # The Ants' co-design returns, whole and cut at the default body's upper bound, as the
+    # robots report quotes them: the means over the runs of results/episode-ends/ends.md.
+    folder = os.path.join(BENCHMARK, "..", "episode-ends")
+    with open(os.path.join(folder, "ends.md"), encoding="utf-8") as f:
+        rows = [[c.strip() for c in r.strip("|").split("|")] for r in f if r.startswith("| Morph")]
+    with open(os.path.join(BENCHMARK, "README.md"), encoding="utf-8") as f:
+        report = section(f.read(), "Report: the robots study")
+    for env in ("MorphAnt-v1", "MorphAnt-Incline-v1"):
+        runs = [r for r in rows if r[0] == env and r[1] == "codesign"]
+        assert len(runs) == 7
+        whole, cut = (np.mean([float(r[i].replace(",", "")) for r in runs]) for i in (3, 12))
+        kept = f"{round(100 * cut / whole)}%"
+        assert f"| {env} | {whole:,.1f} (" in report and f"| {cut:,.1f} (" in report
+        assert f"| {kept} |" in report
+        # Every run's own upper bound is above the default body's 1.0 m.
+        assert all(float(r[11].split(", ")[1].rstrip(")")) > 1.0 for r in runs)
