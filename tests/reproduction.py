@@ -11,7 +11,9 @@ equal, bit for bit, the ones in ``tests/data/reproduction.json``, written by::
     python -m tests.reproduction --write
 
 on the package versions the file records. A change that means to change what a run computes
-writes it anew, and its commit says why.
+writes it anew, and its commit says why. The runs are made in a process of their own, with
+numpy's AVX-512 loops off (:data:`NUMPY_CPU`), so that every x86-64 machine computes the same
+records.
 """
 
 from __future__ import annotations
@@ -49,6 +51,12 @@ VOLATILE = {"wall_time_s", "wall_time_before_s", "run_dir", "command", "out", "t
             "source"}  # fmt: skip
 #: Columns of progress.csv that measure time.
 VOLATILE_COLUMNS = ("time/",)
+#: numpy's dispatch targets above AVX2, turned off for the runs (numpy reads this when it is
+#: imported). Their float64 ``exp`` and ``log`` round differently in the last bit from the AVX2
+#: and scalar loops, so with them on, a machine with AVX-512 writes other records than one
+#: without (co-design's mixture, and through it every later step; the GP of Bayesian
+#: optimization). Names a machine lacks are ignored.
+NUMPY_CPU = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
 
 
 def environment() -> dict[str, str]:
@@ -127,12 +135,19 @@ def records(root: str) -> dict[str, dict[str, Any]]:
 
 
 def main(argv: list[str]) -> None:
+    """``--write``: write ``tests/data/reproduction.json``; ``--out PATH``: write the records to
+    PATH; neither: print them."""
     import tempfile
 
+    if "numpy" in sys.modules:  # too late to turn its AVX-512 loops off
+        raise RuntimeError("run this as `python -m tests.reproduction`, before numpy is imported")
+    os.environ.update(NUMPY_CPU)
     path = os.path.join(os.path.dirname(__file__), "data", "reproduction.json")
+    if "--out" in argv:
+        path = argv[argv.index("--out") + 1]
     with tempfile.TemporaryDirectory() as root:
         data = {"environment": environment(), "runs": records(root)}
-    if "--write" in argv:
+    if "--write" in argv or "--out" in argv:
         with open(path, "w") as f:
             json.dump(data, f, indent=1, sort_keys=True)
             f.write("\n")

@@ -3,12 +3,15 @@ computes (see :mod:`tests.reproduction`)."""
 
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
 from tests import reproduction
 
 EXPECTED = os.path.join(os.path.dirname(__file__), "data", "reproduction.json")
+ROOT = os.path.join(os.path.dirname(__file__), "..")
 
 
 def _differences(got, want, path=""):
@@ -42,7 +45,15 @@ def test_every_method_reproduces_its_records_bit_for_bit(tmp_path):
         "there that the code reproduces them, write the file anew on these with "
         "'python -m tests.reproduction --write'"
     )
-    got = json.loads(json.dumps(reproduction.records(str(tmp_path))))
+    # In a process of its own, so that numpy starts with the loops every machine has.
+    out = tmp_path / "records.json"
+    made = subprocess.run(
+        [sys.executable, "-m", "tests.reproduction", "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert made.returncode == 0, made.stderr[-4000:]
+    with open(out) as f:
+        got = json.load(f)["runs"]
     assert sorted(got) == sorted(expected["runs"])
     differences = _differences(got, expected["runs"])
     assert not differences, "records changed:\n" + "\n".join(differences[:20])
