@@ -52,8 +52,8 @@ VOLATILE = {"wall_time_s", "wall_time_before_s", "run_dir", "command", "out", "t
 #: Columns of progress.csv that measure time.
 VOLATILE_COLUMNS = ("time/",)
 #: numpy's dispatch targets above AVX2, turned off for the runs (numpy reads this when it is
-#: imported). Their float64 ``exp`` and ``log`` round differently in the last bit from the AVX2
-#: and scalar loops, so with them on, a machine with AVX-512 writes other records than one
+#: imported). Their float64 ``exp`` (at least) rounds differently in the last bit from the
+#: AVX2 and scalar loops, so with them on, a machine with AVX-512 writes other records than one
 #: without (co-design's mixture, and through it every later step; the GP of Bayesian
 #: optimization). Names a machine lacks are ignored.
 NUMPY_CPU = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
