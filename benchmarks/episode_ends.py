@@ -44,6 +44,28 @@ from codesign.rundir import RunDir
 ENDINGS = ("full", "low", "high", "angle", "state", "unstable")
 
 
+def _planar(env: gym.Env) -> bool:
+    """Hopper or Walker (qpos: x, z, angle, joints), not the Ant (x, y, z, quaternion, ...)."""
+    return hasattr(env, "_healthy_angle_range")
+
+
+def torso_height(env: gym.Env) -> float:
+    """The torso's height above the local ground, as the health check of ``env`` measures it."""
+    q = env.data.qpos
+    return env._height_above_ground(q[0], q[1 if _planar(env) else 2])
+
+
+def beyond(env: gym.Env, height: float, low: float, high: float) -> str | None:
+    """``"low"`` or ``"high"`` if ``height`` is outside ``(low, high)`` by v5's rule for ``env``:
+    the ends excluded for the Hopper and the Walker, included for the Ant; else None."""
+    planar = _planar(env)
+    if (height <= low) if planar else (height < low):
+        return "low"
+    if (height >= high) if planar else (height > high):
+        return "high"
+    return None
+
+
 def ending(env: gym.Env, truncated: bool) -> str:
     """Which check ended the episode of ``env`` (unwrapped), in the order v5 makes them."""
     if truncated:
@@ -51,16 +73,10 @@ def ending(env: gym.Env, truncated: bool) -> str:
     state = np.concatenate((env.data.qpos, env.data.qvel))
     if not np.isfinite(state).all():
         return "unstable"
-    planar = hasattr(env, "_healthy_angle_range")  # Hopper, Walker: x, z, angle, joints
-    x, z = env.data.qpos[0], env.data.qpos[1 if planar else 2]
-    height = env._height_above_ground(x, z)
-    low, high = env.healthy_z_bounds
-    # v5's ends: excluded for the Hopper and the Walker, included for the Ant.
-    if (height <= low) if planar else (height < low):
-        return "low"
-    if (height >= high) if planar else (height > high):
-        return "high"
-    if planar:
+    side = beyond(env, torso_height(env), *env.healthy_z_bounds)
+    if side is not None:
+        return side
+    if _planar(env):
         min_angle, max_angle = env._healthy_angle_range
         if not min_angle < env.data.qpos[2] < max_angle:
             return "angle"
@@ -88,11 +104,10 @@ def run_ends(run_dir: str, episodes: int, seed: int) -> dict:
     folder = policy_dir(run_dir)
     _, design, model, normalizer = load_final_policy(folder)
     env = gym.make(final.env_id, **RunDir(folder).env_kwargs())
-    env.unwrapped.set_design(design)
+    unwrapped = env.unwrapped
+    unwrapped.set_design(design)
     act = policy_actor(model, True, normalizer)
     rng = np.random.default_rng(seed)
-    unwrapped = env.unwrapped
-    planar = hasattr(unwrapped, "_healthy_angle_range")
     default_high = unwrapped._healthy_z_range[1]  # the v5 twin's: the default body's bound
     returns, lengths, ends, capped, heights = [], [], [], [], []
     for _ in range(episodes):
@@ -103,12 +118,9 @@ def run_ends(run_dir: str, episodes: int, seed: int) -> dict:
             obs, reward, terminated, truncated, _ = env.step(action)
             total, steps = total + float(reward), steps + 1
             done = terminated or truncated
-            q = unwrapped.data.qpos
-            height = unwrapped._height_above_ground(q[0], q[1 if planar else 2])
-            heights.append(height)
-            if cap is None:
-                if (height >= default_high) if planar else (height > default_high):
-                    cap = (total, steps)
+            heights.append(torso_height(unwrapped))
+            if cap is None and beyond(unwrapped, heights[-1], -np.inf, default_high) == "high":
+                cap = (total, steps)
         returns.append(total)
         lengths.append(steps)
         ends.append(ending(unwrapped, truncated and not terminated))
